@@ -332,6 +332,125 @@ def validate_cmd(
         raise typer.Exit(1)
 
 
+def _load_comparison_inputs(study_arg: str, measurements: Optional[Path]):
+    """The study and its measurement file (the option wins over the study's own)."""
+    from .measurements import load_measurements
+    from .study import load_study
+
+    study = load_study(study_arg)
+    path = measurements if measurements is not None else study.measurements
+    if path is None:
+        raise InputError(study.source, "study.measurements", "the study names no measurement "
+                         "file: add measurements = \"FILE.csv\" or pass --measurements FILE")
+    meas = load_measurements(path, study)
+    return study, meas
+
+
+def run_ensembles(study, seeds: int | None, workers: int, quiet: bool = False) -> dict:
+    """Every case over its seeds through the process pool, one progress bar per case."""
+    from .ensemble import run_study
+
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                  TextColumn("{task.completed}/{task.total} runs"), TimeElapsedColumn(),
+                  console=err, disable=quiet) as bar:
+        tasks = {c.name: bar.add_task(c.name, total=seeds or c.seeds) for c in study.cases}
+        return run_study(study, seeds=seeds, workers=workers or None,
+                         on_done=lambda case, done, total: bar.update(tasks[case],
+                                                                       completed=done))
+
+
+def print_comparison(cmp, max_rows: int) -> None:
+    table = Table("case", "quantity", "probe", "time s", "measured ± sigma", "model ± spread",
+                  "residual", "z", "verdict",
+                  title=f"orepass compare: {cmp.study} against {cmp.measurements} (worst first)")
+    rows = cmp.rows if max_rows == 0 else cmp.rows[:max_rows]
+    for r in rows:
+        model = "-" if r.model is None else f"{r.model:.4g} ± {r.model_spread:.2g}"
+        table.add_row(r.case, r.quantity, "" if r.probe is None else str(r.probe),
+                      "" if r.time is None else f"{r.time:g}",
+                      f"{r.measured:.4g} ± {r.sigma:.2g}", model,
+                      "-" if r.residual is None else f"{r.residual:+.3g}",
+                      "-" if r.z is None else f"{r.z:+.1f}",
+                      "[green]agrees[/]" if r.agrees else "[red]fails[/]")
+    out.print(table, width=max(out.width, 150))    # a pipe would otherwise wrap every cell
+    if len(rows) < len(cmp.rows):
+        hidden = cmp.rows[len(rows):]
+        out.print(f"... {len(hidden)} more rows ({sum(not r.agrees for r in hidden)} failing); "
+                  f"--rows 0 shows all")
+    score = "-" if cmp.score is None else f"{cmp.score:.2f}"
+    n_fail = sum(not r.agrees for r in cmp.rows)
+    out.print(f"score (chi-square per measured value): {score} over {cmp.n_scored} values "
+              f"(99% band if the model agrees: {cmp.band[0]:.2f}-{cmp.band[1]:.2f}); "
+              f"{n_fail} of {len(cmp.rows)} values fail (|z| > 3); seeds per case: "
+              + ", ".join(f"{k} {v}" for k, v in cmp.seeds.items()))
+    if not cmp.failures:
+        out.print("The model agrees with every measured value.")
+    for f in cmp.failures:
+        out.print(f"- {f['sentence']}")
+
+
+SEEDS_HELP = "Runs per case (an integer >= 1; default: the study's count per case)."
+WORKERS_HELP = "Worker processes (a count; 0 = one per core)."
+
+
+@app.command("compare")
+def compare_cmd(
+    study: str = typer.Argument(..., metavar="STUDY", help="Study .toml file, or a shipped "
+                                "study name (lopes2019, quick)."),
+    measurements: Optional[Path] = typer.Option(None, "--measurements", help="Measurement CSV "
+                                                "(a path; default: the one the study names)."),
+    seeds: Optional[int] = typer.Option(None, "--seeds", min=1, max=10_000, help=SEEDS_HELP),
+    workers: int = typer.Option(0, "--workers", min=0, help=WORKERS_HELP),
+    as_json: bool = typer.Option(False, "--json", help="Print the comparison as JSON instead "
+                                 "of the table (flag)."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Output directory (a path): "
+                                           "compare.json and compare.rrd (measured and model "
+                                           "series, residual markers, each case's first run)."),
+    max_rows: int = typer.Option(30, "--rows", min=0, help="Table rows to print (a count; "
+                                 "0 = all)."),
+):
+    """Run every case over seeds and compare with the measurements: where the model fails."""
+    from .compare import compare
+
+    try:
+        study_obj, meas = _load_comparison_inputs(study, measurements)
+        if out_dir is not None:
+            try:
+                out_dir.mkdir(parents=True, exist_ok=True)
+                (out_dir / "compare.json").unlink(missing_ok=True)
+            except OSError as exc:
+                raise InputError("", "--out", f"{out_dir}: cannot use as output directory "
+                                              f"({exc.strerror or exc})") from None
+    except InputError as exc:
+        fail(exc)
+    for notice in meas.notices:
+        typer.echo(f"notice: {notice}", err=True)
+    try:
+        ensembles = run_ensembles(study_obj, seeds, workers)
+    except PhysicsError as exc:
+        fail(exc, code=EXIT_PHYSICS)
+    except KeyboardInterrupt:
+        typer.echo("interrupted before every run finished: nothing compared", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    cmp = compare(study_obj, meas, ensembles)
+    if as_json:
+        typer.echo(json.dumps(_json_safe(cmp.to_json_dict()), indent=2))
+    else:
+        print_comparison(cmp, max_rows)
+    if out_dir is not None:
+        from .compare_record import write_compare_recording
+
+        try:
+            rrd = write_compare_recording(out_dir / "compare.rrd", study_obj, cmp, ensembles)
+        except KeyboardInterrupt:
+            typer.echo(f"interrupted while recording: {out_dir / 'compare.rrd.partial'} holds "
+                       f"what was written; compare.json not written", err=True)
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+        write_json_atomic(out_dir / "compare.json", cmp.to_json_dict())
+        typer.echo(f"wrote {out_dir / 'compare.json'} and {rrd} (open with `rerun {rrd}`)",
+                   err=True)
+
+
 def main() -> None:  # pragma: no cover - console entry
     app(prog_name="orepass")
 

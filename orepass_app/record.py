@@ -142,10 +142,12 @@ class RerunRecorder:
     def __init__(self, path: str | Path, *, fps: float = 30.0, contacts: bool = True,
                  velocities: bool = False, spawn: bool = False, serve: bool = False,
                  recording_id: str | None = None, app_id: str = "orepass",
-                 grpc_port: int = GRPC_PORT, web_port: int = WEB_PORT):
+                 grpc_port: int = GRPC_PORT, web_port: int = WEB_PORT,
+                 stream: rr.RecordingStream | None = None, prefix: str = ""):
         if not (fps > 0 and math.isfinite(fps)):
             raise ValueError(f"fps must be a positive number, got {fps}")
         self.path = Path(path)
+        self.prefix = prefix.rstrip("/")
         self.period_s = 1.0 / fps
         self.contacts, self.velocities = contacts, velocities
         self.serving = serve
@@ -156,6 +158,13 @@ class RerunRecorder:
                 if not _port_free(port):
                     raise InputError("--serve", "port", f"port {port} is already in use (another "
                                                         f"viewer or run?); stop it and retry")
+        self._sent: dict[str, int] = {}
+        self._t_release = 0.0
+        self._discharge: DischargeCounter | None = None
+        self._owned = stream is None
+        if stream is not None:          # a run inside a larger recording (orepass compare)
+            self.rec = stream
+            return
         self.rec = rr.RecordingStream(app_id, recording_id=recording_id)
         sinks: list = [rr.FileSink(str(self.path))]
         if spawn:
@@ -180,28 +189,25 @@ class RerunRecorder:
                 raise InputError("--serve", "web viewer", str(exc)) from None
             self.web_url = (f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1"
                             f"%3A{grpc_port}%2Fproxy")
-        self._sent: dict[str, int] = {}
-        self._t_release = 0.0
-        self._discharge: DischargeCounter | None = None
 
     # -- run loop hooks -------------------------------------------------------------------
     def start(self, world: World, probes: ProbeSampler, discharge: DischargeCounter) -> None:
         self.world, self._discharge, self._probes = world, discharge, probes
         rec, geom = self.rec, world.geom
-        rec.log("/pass", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+        rec.log(self.prefix + "/pass", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         ang = np.linspace(0, 2 * math.pi, 49)
         circles = [np.column_stack([p.x + probes.radius * np.cos(ang),
                                     p.y + probes.radius * np.sin(ang)]) for p in probes.series]
-        rec.log("/pass/probes", rr.LineStrips2D(circles, radii=0.0015, colors=PROBE_COLOUR,
+        rec.log(self.prefix + "/pass/probes", rr.LineStrips2D(circles, radii=0.0015, colors=PROBE_COLOUR,
                                                 labels=[str(p.id) for p in probes.series],
                                                 draw_order=DRAW_PROBES), static=True)
         for p in probes.series:
-            rec.log(f"/probes/{p.id}/velocity", rr.SeriesLines(names=f"probe {p.id}"),
+            rec.log(f"{self.prefix}/probes/{p.id}/velocity", rr.SeriesLines(names=f"probe {p.id}"),
                     static=True)
-        rec.log("/discharge/mass", rr.SeriesLines(names="discharged mass (kg)"), static=True)
-        rec.log("/settle/unbalanced_ratio",
+        rec.log(self.prefix + "/discharge/mass", rr.SeriesLines(names="discharged mass (kg)"), static=True)
+        rec.log(self.prefix + "/settle/unbalanced_ratio",
                 rr.SeriesLines(names="mean unbalanced force / mean contact force"), static=True)
-        rec.log("/settle/kinetic_energy", rr.SeriesLines(names="kinetic energy per mass (J/kg)"),
+        rec.log(self.prefix + "/settle/kinetic_energy", rr.SeriesLines(names="kinetic energy per mass (J/kg)"),
                 static=True)
         self._d_min = float(2 * world.radius.min()) if len(world.radius) else 0.01
         self.rec.set_time("sim_time", duration=world.time)
@@ -212,7 +218,7 @@ class RerunRecorder:
         """The walls present now (the gate and the feed box disappear when removed)."""
         geom, w = self.world.geom, self.world
         strips = [[wall.a, wall.b] for wall in geom.walls() if w.has_wall(wall.name)]
-        self.rec.log("/pass/walls", rr.LineStrips2D(strips, radii=geom.thickness,
+        self.rec.log(self.prefix + "/pass/walls", rr.LineStrips2D(strips, radii=geom.thickness,
                                                     colors=WALL_COLOUR, draw_order=DRAW_WALLS))
 
     def _time(self, fr: Frame) -> None:
@@ -225,7 +231,7 @@ class RerunRecorder:
         self._time(fr)
         colours = (BAND_COLOURS[colour_band[st.pid]] if colour_band is not None
                    else np.array([FILL_COLOUR], np.uint8))
-        rec.log("/pass/particles",
+        rec.log(self.prefix + "/pass/particles",
                 rr.Points2D(st.pos, radii=w.radius[st.pid], colors=colours,
                             draw_order=DRAW_PARTICLES),
                 rr.AnyValues(particle_id=st.pid.astype(np.int64)))
@@ -233,10 +239,10 @@ class RerunRecorder:
             c = fr.contacts
             segments, ok = contact_segments(st.pid, st.pos, c.a, c.b, c.point, len(w.radius))
             radii, cols = force_style(c.force(w.dt)[ok], self._d_min)
-            rec.log("/pass/contacts", rr.LineStrips2D(segments, radii=radii, colors=cols,
+            rec.log(self.prefix + "/pass/contacts", rr.LineStrips2D(segments, radii=radii, colors=cols,
                                                       draw_order=DRAW_CONTACTS))
         if self.velocities:
-            rec.log("/pass/velocities",
+            rec.log(self.prefix + "/pass/velocities",
                     rr.Arrows2D(vectors=st.vel * VELOCITY_SCALE_S, origins=st.pos,
                                 radii=0.1 * self._d_min, draw_order=DRAW_VELOCITIES))
         self._flush_series()
@@ -258,7 +264,7 @@ class RerunRecorder:
         ok = np.isfinite(vv) & np.isfinite(tt)
         if ok.any():
             steps = np.rint(tt[ok] / self.world.dt).astype(np.int64)
-            self.rec.send_columns(entity,
+            self.rec.send_columns(self.prefix + entity,
                                   indexes=[rr.TimeColumn("sim_time", duration=tt[ok]),
                                            rr.TimeColumn("step", sequence=steps)],
                                   columns=rr.Scalars.columns(scalars=vv[ok]))
@@ -276,13 +282,13 @@ class RerunRecorder:
         self.rec.set_time("sim_time", duration=t)
         self.rec.set_time("step", sequence=self.world.steps)
         if math.isfinite(ratio):
-            self.rec.log("/settle/unbalanced_ratio", rr.Scalars(ratio))
+            self.rec.log(self.prefix + "/settle/unbalanced_ratio", rr.Scalars(ratio))
         if math.isfinite(ke):
-            self.rec.log("/settle/kinetic_energy", rr.Scalars(ke))
+            self.rec.log(self.prefix + "/settle/kinetic_energy", rr.Scalars(ke))
 
     def event(self, fr: Frame, text: str, level: str = "INFO") -> None:
         self._time(fr)
-        self.rec.log("/events", rr.TextLog(text, level=level))
+        self.rec.log(self.prefix + "/events", rr.TextLog(text, level=level))
 
     def finish(self, result, probes: ProbeSampler, discharge: DischargeCounter) -> None:
         rec = self.rec
@@ -297,26 +303,26 @@ class RerunRecorder:
             row[st.pid] = np.arange(len(st.pid))
             rows = row[pids]
             pts, radii = st.pos[rows[rows >= 0]], self.world.radius[pids[rows >= 0]]
-            rec.log("/pass/arch",
+            rec.log(self.prefix + "/pass/arch",
                     rr.Points2D(pts, radii=radii * 1.05, colors=ARCH_COLOUR,
                                 draw_order=DRAW_ARCH),
                     rr.LineStrips2D([pts], radii=0.15 * self._d_min, colors=ARCH_COLOUR,
                                     draw_order=DRAW_ARCH))
-            rec.log("/events", rr.TextLog(
+            rec.log(self.prefix + "/events", rr.TextLog(
                 f"arch of {len(pids)} particles formed at height {a['height']:.3f} m "
                 f"({a['axial_position']:.3f} m along the pass, y {a['y_min']:.3f} to "
                 f"{a['y_max']:.3f} m), x = {a['x']:.3f} m; flow stopped "
                 f"{result.flow_time:.2f} s after the gate opened", level="WARN"))
         elif result.arched:
-            rec.log("/events", rr.TextLog(
+            rec.log(self.prefix + "/events", rr.TextLog(
                 "flow stopped (arched) but no wall-to-wall chain of contacts was found",
                 level="WARN"))
         fv = "-" if result.flow_velocity is None else f"{result.flow_velocity:.4f} m/s"
-        rec.log("/events", rr.TextLog(f"run ended: {result.end_reason}; flow velocity {fv}; "
+        rec.log(self.prefix + "/events", rr.TextLog(f"run ended: {result.end_reason}; flow velocity {fv}; "
                                       f"discharged {result.discharged_mass:.3f} kg",
                                       level="INFO"))    # explicit: else the viewer shows the
                                                         # previous row's level at this time
-        rec.log("/summary", rr.TextDocument(summary_markdown(result), media_type="text/markdown"),
+        rec.log(self.prefix + "/summary", rr.TextDocument(summary_markdown(result), media_type="text/markdown"),
                 static=True)
 
     # -- lifetime -------------------------------------------------------------------------
@@ -335,6 +341,9 @@ class RerunRecorder:
         later still gets the whole recording, until the process ends or
         `close(stop_serving=True)`. A spawned viewer keeps what it received.
         """
+        if not self._owned:             # the owner of the stream closes it
+            self._closed = True
+            return
         if self._closed:
             if stop_serving and self in _SERVING:
                 _SERVING.remove(self)

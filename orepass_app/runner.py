@@ -7,7 +7,7 @@ job does not depend on which worker ran it or in what order (each run seeds its 
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -30,21 +30,28 @@ def default_workers() -> int:
 
 
 def run_jobs(jobs: Sequence[Job], workers: int | None = None,
-             on_done: Callable[[int, int], None] | None = None) -> list[RunResult]:
-    """Run every job; `workers=1` runs in this process. `on_done(done, total)` reports progress."""
+             on_done: Callable[[int, RunResult], None] | None = None) -> list[RunResult]:
+    """Run every job; `workers=1` runs in this process. Results come back in job order;
+    `on_done(index, result)` is called as each job finishes (progress bars)."""
     workers = default_workers() if workers is None else workers
-    total = len(jobs)
-    if workers <= 1 or total <= 1:
+    if workers <= 1 or len(jobs) <= 1:
         out = []
         for i, job in enumerate(jobs):
             out.append(_run_job(job))
             if on_done:
-                on_done(i + 1, total)
+                on_done(i, out[-1])
         return out
-    with ProcessPoolExecutor(max_workers=min(workers, total)) as pool:
-        futures = [pool.submit(_run_job, job) for job in jobs]
-        for i, fut in enumerate(futures):
-            fut.result()
-            if on_done:
-                on_done(i + 1, total)
-        return [f.result() for f in futures]
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+        futures = {pool.submit(_run_job, job): i for i, job in enumerate(jobs)}
+        results: list[RunResult | None] = [None] * len(jobs)
+        try:
+            for fut in as_completed(futures):
+                i = futures[fut]
+                results[i] = fut.result()
+                if on_done:
+                    on_done(i, results[i])
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+        return results

@@ -31,7 +31,9 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--out": ["directory"], "--variant": ["physical", "pfc_literal", "kg/m3"],
                 "--spawn": ["flag"], "--serve": ["flag", "port"], "--quiet": ["flag"],
                 "--help": ["help"], "--quick": ["flag", "minutes"],
-                "--only": ["comma-separated"], "--workers": ["count", "0 = one per core"]}
+                "--only": ["comma-separated"], "--workers": ["count", "0 = one per core"],
+                "--measurements": ["path", "CSV"], "--seeds": ["integer", ">= 1"],
+                "--json": ["flag", "JSON"], "--rows": ["count", "0 = all"]}
 
 
 def _flat(text: str) -> str:

@@ -29,6 +29,7 @@ from orepass_app.geometry import BAND_HEIGHT
 from orepass_app.record import BAND_COLOURS, FILL_COLOUR, RerunRecorder
 from orepass_app.scenario import load_scenario, scenario_from_dict
 from orepass_app.simulate import run
+from rrd_tools import Rrd
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "scenarios" / "test" / "tiny.toml"
@@ -66,47 +67,6 @@ def _rgb(packed: np.ndarray) -> np.ndarray:
     packed = np.asarray(packed, dtype=np.uint32)
     return np.column_stack([(packed >> 24) & 255, (packed >> 16) & 255,
                             (packed >> 8) & 255]).astype(np.uint8)
-
-
-class Rrd:
-    """The chunks of one .rrd, by entity; rows of a component sorted by sim_time."""
-
-    def __init__(self, path: Path):
-        self.reader = rr.chunk.RrdReader(path)
-        self.chunks = defaultdict(list)
-        for c in self.reader.stream().to_chunks():
-            self.chunks[c.entity_path].append(c)
-        self.timelines = {t for cs in self.chunks.values() for c in cs for t in c.timeline_names}
-
-    def rows(self, entity: str, component: str, *, static: bool = False) -> list[tuple]:
-        """[(sim_time s, step, value list)] of every row that has `component`."""
-        out = []
-        for c in self.chunks.get(entity, []):
-            if c.is_static != static:
-                continue
-            rb = c.to_record_batch()
-            if component not in rb.schema.names:
-                continue
-            vals = rb.column(component).to_pylist()
-            if static:
-                out += [(None, None, v) for v in vals if v is not None]
-                continue
-            t = rb.column("sim_time").cast(pa.int64()).to_numpy() * 1e-9
-            step = (rb.column("step").to_pylist() if "step" in rb.schema.names
-                    else [None] * len(vals))
-            out += [(ti, si, v) for ti, si, v in zip(t, step, vals) if v is not None]
-        return sorted(out, key=lambda r: r[0] if r[0] is not None else -1.0)
-
-    def scalars(self, entity: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        rows = self.rows(entity, "Scalars:scalars")
-        t = np.array([r[0] for r in rows])
-        step = np.array([r[1] for r in rows])
-        v = np.array([r[2][0] for r in rows])
-        return t, step, v
-
-    def texts(self, entity: str, component: str) -> list[str]:
-        return [r[2][0] for r in self.rows(entity, component)] + \
-               [r[2][0] for r in self.rows(entity, component, static=True)]
 
 
 def _tiny_dict() -> dict:

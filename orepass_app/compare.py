@@ -1,0 +1,224 @@
+"""The model against measurements: residuals, z-scores, one score, and where the model fails.
+
+Each measured value is set against the model's ensemble mean over seeds. Its uncertainty is the
+measurement's sigma and the ensemble's standard error together, so z ~ N(0, 1) when the model
+is right; a row fails beyond Z_FAIL. Where both variances are estimated from a few trials or seeds
+the ratio is mapped through Student's t (Welch) to the normal z of equal tail probability; an
+arching fraction is a binomial proportion whose variance follows from p, so its z stays plain. The score is chi-square per measured value (about 1 when
+the model agrees within the uncertainty; the band printed beside it is the 99% range of that
+statistic for as many values). Failing rows are grouped by case, quantity, phase (start-up or
+steady flow) and direction, and each group gets one sentence saying where in the pass it lies.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .geometry import build_geometry, probe_points
+from .measurements import QUANTITIES, Measurements
+from .observables import ensemble_value
+
+Z_FAIL = 3.0            # |z| beyond this fails: 0.27% of agreeing values would, by chance
+BAND_PROBABILITY = 0.99
+
+LABELS = {"flow_velocity": "flow velocity", "probe_velocity": "probe velocity",
+          "arched": "arching", "discharge_mass": "discharged mass",
+          "discharge_rate": "discharge rate"}
+DIRECTIONS = {"flow_velocity": ("model too slow", "model too fast"),
+              "probe_velocity": ("model too slow", "model too fast"),
+              "arched": ("model arches too rarely", "model arches too often"),
+              "discharge_mass": ("model discharges too little", "model discharges too much"),
+              "discharge_rate": ("model discharges too slowly", "model discharges too fast")}
+
+
+@dataclass
+class Row:
+    case: str
+    quantity: str
+    probe: int | None
+    time: float | None
+    measured: float
+    sigma: float
+    n: int
+    model: float | None
+    model_spread: float       # sd over seeds
+    model_se: float           # standard error of the ensemble mean
+    seeds_valid: int
+    seeds: int
+    residual: float | None    # model - measured
+    z: float | None
+    agrees: bool
+    phase: str                # start-up | steady flow | whole test
+    height: float | None      # the probe's height above the gate, m
+    height_fraction: float | None
+    line: int
+    note: str = ""
+
+    @property
+    def direction(self) -> str:
+        if self.residual is None:
+            return "model gives no value"
+        slow, fast = DIRECTIONS[self.quantity]
+        return fast if self.residual > 0 else slow
+
+
+@dataclass
+class Comparison:
+    study: str
+    measurements: str
+    rows: list[Row]
+    score: float | None          # chi-square per measured value
+    n_scored: int
+    band: tuple[float, float]    # where the score lies with 99% probability if the model agrees
+    failures: list[dict]
+    seeds: dict[str, int]
+    notices: list[str] = field(default_factory=list)
+
+    @property
+    def agrees(self) -> bool:
+        return not self.failures
+
+    def to_json_dict(self) -> dict:
+        return dict(study=self.study, measurements=self.measurements,
+                    rows=[dict(asdict(r), direction=r.direction) for r in self.rows],
+                    score=dict(chi2_per_value=self.score, values=self.n_scored,
+                               band_99=list(self.band), z_fail=Z_FAIL),
+                    failures=self.failures, seeds=self.seeds, notices=self.notices,
+                    agrees=self.agrees)
+
+
+def chi2_band(n: int, probability: float = BAND_PROBABILITY) -> tuple[float, float]:
+    """Central range of chi-square/n for n values drawn from an agreeing model."""
+    from scipy.stats import chi2
+
+    if n < 1:
+        return (math.nan, math.nan)
+    a = (1 - probability) / 2
+    return (float(chi2.ppf(a, n) / n), float(chi2.ppf(1 - a, n) / n))
+
+
+def normal_equivalent_z(residual: float, sigma: float, n: int, se: float, k: int) -> float:
+    """residual / sqrt(sigma^2 + se^2), mapped through Student's t to the z of equal tail
+    probability. Both variances are estimated: the file's sigma from its n trials, the
+    ensemble's standard error from k seeds (a 6-seed sd is often off by 30%), so the raw ratio
+    has heavy tails; the Welch-Satterthwaite degrees of freedom say how heavy. A value from
+    one trial (n = 1) has a stated sigma, taken as known."""
+    from scipy.stats import norm, t
+
+    var = sigma ** 2 + se ** 2
+    if var <= 0:
+        return math.copysign(math.inf, residual) if residual else 0.0
+    ratio = residual / math.sqrt(var)
+    terms = []
+    for v, dof in ((sigma ** 2, n - 1), (se ** 2, k - 1)):
+        if v > 0:
+            terms.append(v ** 2 / dof if dof >= 1 else 0.0)
+    if sum(terms) == 0:
+        return ratio
+    nu = var ** 2 / sum(terms)
+    p = t.sf(abs(ratio), nu)
+    return math.copysign(float(-norm.ppf(p)) if p > 0 else math.inf, ratio)
+
+
+def _phase(quantity: str, time: float | None, steady_after: float) -> str:
+    if time is None:
+        return "whole test" if quantity == "arched" else "steady flow"
+    return "start-up" if time < steady_after else "steady flow"
+
+
+def compare(study, measurements: Measurements, ensembles: dict[str, list]) -> Comparison:
+    """Set every measured value against the ensemble of its case."""
+    rows = []
+    heights = {}
+    for case in study.cases:
+        geom = build_geometry(case.scenario)
+        heights[case.name] = {pid: (y, y / geom.rise) for pid, _, y in
+                              probe_points(case.scenario, geom)}
+    for m in measurements.rows:
+        case = study.case(m.case)
+        ev = ensemble_value(ensembles[m.case], m.quantity, m.probe, m.time)
+        h = heights[m.case].get(m.probe) if m.probe is not None else None
+        if ev.mean is None:
+            residual = z = None
+            note = f"no model value: {ev.why_missing} in all {ev.total} seeds"
+        else:
+            residual = ev.mean - m.value
+            z = (residual / math.hypot(m.sigma, ev.se) if m.quantity == "arched" else
+                 normal_equivalent_z(residual, m.sigma, m.n, ev.se, ev.valid))
+            note = (f"{ev.total - ev.valid} of {ev.total} seeds gave no value "
+                    f"({ev.why_missing})" if ev.valid < ev.total else "")
+        rows.append(Row(
+            case=m.case, quantity=m.quantity, probe=m.probe, time=m.time, measured=m.value,
+            sigma=m.sigma, n=m.n, model=ev.mean, model_spread=ev.spread, model_se=ev.se,
+            seeds_valid=ev.valid, seeds=ev.total, residual=residual, z=z,
+            agrees=z is not None and abs(z) <= Z_FAIL,
+            phase=_phase(m.quantity, m.time, case.scenario.observe.steady_after_s),
+            height=h[0] if h else None, height_fraction=h[1] if h else None, line=m.line,
+            note=note))
+    rows.sort(key=lambda r: (-(math.inf if r.z is None else abs(r.z)), r.line))
+    scored = [r.z for r in rows if r.z is not None]
+    score = float(np.mean(np.square(scored))) if scored else None
+    return Comparison(study=study.name, measurements=measurements.source, rows=rows,
+                      score=score, n_scored=len(scored), band=chi2_band(len(scored)),
+                      failures=localise(rows, heights),
+                      seeds={c: len(v) for c, v in ensembles.items()},
+                      notices=list(measurements.notices))
+
+
+def region_name(fractions: list[float], all_fractions: list[float]) -> str:
+    """Where along the pass a set of probes lies (height above the gate / pass height)."""
+    lo, hi = min(fractions), max(fractions)
+    if len(fractions) == len(all_fractions) and len(all_fractions) > 2:
+        return "the whole pass"
+    if lo >= 0.5:
+        return "the upper pass"
+    if hi < 0.5:
+        return "the lower pass"
+    return "the middle of the pass" if lo > 0.2 and hi < 0.8 else "along the pass"
+
+
+def localise(rows: list[Row], heights: dict[str, dict]) -> list[dict]:
+    """One group per (case, quantity, phase, direction) among the failing rows, with a
+    sentence: which case, which part of the pass, which phase, which quantity, which way."""
+    groups: dict[tuple, list[Row]] = {}
+    for r in rows:
+        if not r.agrees:
+            groups.setdefault((r.case, r.quantity, r.phase, r.direction), []).append(r)
+    out = []
+    for (case, quantity, phase, direction), members in groups.items():
+        probes = sorted({r.probe for r in members if r.probe is not None})
+        where = ""
+        if probes:
+            fr = [heights[case][p][1] for p in probes]
+            ys = [heights[case][p][0] for p in probes]
+            span = (f"probe {probes[0]}" if len(probes) == 1
+                    else f"probes {', '.join(map(str, probes))}")
+            where = (f" in {region_name(fr, [v[1] for v in heights[case].values()])} ({span}, "
+                     f"{min(ys):.2f}-{max(ys):.2f} m above the gate)" if len(ys) > 1 else
+                     f" in {region_name(fr, [v[1] for v in heights[case].values()])} ({span}, "
+                     f"{ys[0]:.2f} m above the gate)")
+        unit = QUANTITIES[quantity].unit
+        with_value = [r for r in members if r.model is not None]
+        if with_value:
+            model = float(np.mean([r.model for r in with_value]))
+            meas = float(np.mean([r.measured for r in with_value]))
+            rel = f", {100 * (model - meas) / abs(meas):+.0f}%" if meas else ""
+            worst = max(with_value, key=lambda r: abs(r.z))
+            detail = (f"model {model:.3g} against {meas:.3g} measured{' ' + unit if unit else ''}"
+                      f" on average{rel}; worst z = {worst.z:+.1f}")
+        else:
+            detail = members[0].note
+        sentence = (f"{case}: {LABELS[quantity]}{where} during {phase}: {direction} "
+                    f"({len(members)} value{'s' if len(members) > 1 else ''}; {detail}).")
+        if phase == "whole test":
+            sentence = (f"{case}: {LABELS[quantity]}: {direction} ({len(members)} "
+                        f"value{'s' if len(members) > 1 else ''}; {detail}).")
+        out.append(dict(case=case, quantity=quantity, phase=phase, direction=direction,
+                        probes=probes, lines=sorted(r.line for r in members),
+                        sentence=sentence))
+    out.sort(key=lambda g: -max((math.inf if r.z is None else abs(r.z))
+                                for r in rows if r.line in g["lines"]))
+    return out

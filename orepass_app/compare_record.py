@@ -1,0 +1,216 @@
+"""`orepass compare --out DIR` -> DIR/compare.rrd: the comparison where the user sees it.
+
+Entities (timeline `flow_time`, seconds since the gate opened, for the compared series; the
+representative runs keep their own `sim_time` / `step`):
+  /summary/table, /summary/failures           markdown: the table worst first; the sentences
+  /bars/<quantity>/measured, .../model       one bar per case (cases in study order), measured
+                                             left (grey), model right (orange)
+  /cases/<case>/probe_velocity/<probe>/{model,measured}   ensemble mean over seeds (line),
+                                             measured values (points)
+  /cases/<case>/discharge_mass/{model,measured}
+  /cases/<case>/run/...                      the case's representative run (its first seed),
+                                             as `orepass run` records it
+  /cases/<case>/run/pass/residuals           each probe marked by its worst residual: colour
+                                             green (|z| <= 2), orange (<= 3), red (fails);
+                                             label: probe, z, direction
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from .compare import LABELS, Z_FAIL, Comparison
+from .geometry import build_geometry, probe_points
+
+MEASURED_COLOUR, MODEL_COLOUR = (180, 180, 180), (240, 140, 40)
+Z_COLOURS = ((2.0, (60, 200, 90)), (Z_FAIL, (240, 170, 40)), (math.inf, (230, 40, 40)))
+NO_DATA_COLOUR = (120, 120, 120)
+BAR_QUANTITIES = ("flow_velocity", "arched", "discharge_rate")
+
+
+def z_colour(z: float | None) -> tuple[int, int, int]:
+    if z is None:
+        return Z_COLOURS[-1][1]
+    return next(c for lim, c in Z_COLOURS if abs(z) <= lim)
+
+
+def table_markdown(cmp: Comparison, limit: int = 200) -> str:
+    lines = ["| case | quantity | probe | time s | measured ± sigma | model ± spread | residual "
+             "| z | verdict |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in cmp.rows[:limit]:
+        model = "-" if r.model is None else f"{r.model:.4g} ± {r.model_spread:.2g}"
+        res = "-" if r.residual is None else f"{r.residual:+.3g}"
+        z = "-" if r.z is None else f"{r.z:+.1f}"
+        lines.append(f"| {r.case} | {r.quantity} | {'' if r.probe is None else r.probe} | "
+                     f"{'' if r.time is None else f'{r.time:g}'} | {r.measured:.4g} ± "
+                     f"{r.sigma:.2g} | {model} | {res} | {z} | "
+                     f"{'agrees' if r.agrees else 'fails'} |")
+    if len(cmp.rows) > limit:
+        lines.append(f"| ... {len(cmp.rows) - limit} more rows in compare.json | | | | | | | | |")
+    score = "-" if cmp.score is None else f"{cmp.score:.2f}"
+    lines += ["", f"**score** (chi-square per measured value): {score} over {cmp.n_scored} "
+                  f"values; 99% band if the model agrees: {cmp.band[0]:.2f}-{cmp.band[1]:.2f}"]
+    return "\n".join(lines)
+
+
+def failures_markdown(cmp: Comparison) -> str:
+    if not cmp.failures:
+        return "The model agrees with every measured value (|z| <= 3)."
+    return "\n".join(f"- {f['sentence']}" for f in cmp.failures)
+
+
+def _mean_series(results, probe: str) -> tuple[np.ndarray, np.ndarray]:
+    """The ensemble mean of one probe's speed over time (samples share the probe cadence)."""
+    series = [r.series["probes"][probe] for r in results]
+    n = max(len(s["t"]) for s in series)
+    t = np.asarray(next(s["t"] for s in series if len(s["t"]) == n), float)
+    v = np.full((len(series), n), np.nan)
+    for i, s in enumerate(series):
+        v[i, :len(s["speed"])] = np.asarray(s["speed"], float)
+    with np.errstate(all="ignore"):
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return t, np.nanmean(v, axis=0)
+
+
+def _send(rec, entity: str, t, v) -> None:
+    t, v = np.asarray(t, float), np.asarray(v, float)
+    ok = np.isfinite(t) & np.isfinite(v)
+    if ok.any():
+        rec.send_columns(entity, indexes=[rr.TimeColumn("flow_time", duration=t[ok])],
+                         columns=rr.Scalars.columns(scalars=v[ok]))
+
+
+def _log_case_series(rec, case: str, cmp: Comparison, results) -> None:
+    rows = [r for r in cmp.rows if r.case == case]
+    for probe in sorted({r.probe for r in rows if r.quantity == "probe_velocity"}):
+        base = f"/cases/{case}/probe_velocity/{probe}"
+        rec.log(f"{base}/model", rr.SeriesLines(colors=MODEL_COLOUR,
+                                                 names=f"probe {probe} model"), static=True)
+        rec.log(f"{base}/measured", rr.SeriesPoints(colors=MEASURED_COLOUR,
+                                                     names=f"probe {probe} measured",
+                                                     marker_sizes=4.0), static=True)
+        _send(rec, f"{base}/model", *_mean_series(results, str(probe)))
+        meas = sorted((r.time, r.measured) for r in rows
+                      if r.quantity == "probe_velocity" and r.probe == probe)
+        _send(rec, f"{base}/measured", [m[0] for m in meas], [m[1] for m in meas])
+    mass_rows = sorted((r.time, r.measured) for r in rows if r.quantity == "discharge_mass")
+    base = f"/cases/{case}/discharge_mass"
+    rec.log(f"{base}/model", rr.SeriesLines(colors=MODEL_COLOUR, names="model (mean of seeds)"),
+            static=True)
+    rec.log(f"{base}/measured", rr.SeriesPoints(colors=MEASURED_COLOUR, names="measured",
+                                                 marker_sizes=4.0), static=True)
+    t_end = max(r.flow_time for r in results)
+    grid = np.linspace(0.0, t_end, 200)
+    model = np.mean([np.interp(grid, r.series["discharge"]["t"] or [0.0],
+                               r.series["discharge"]["mass"] or [0.0]) for r in results],
+                    axis=0)
+    _send(rec, f"{base}/model", grid, model)
+    _send(rec, f"{base}/measured", [m[0] for m in mass_rows], [m[1] for m in mass_rows])
+
+
+def _log_residual_markers(rec, case_obj, cmp: Comparison) -> None:
+    """Each probe at its place in the pass, coloured and labelled by its worst residual."""
+    geom = build_geometry(case_obj.scenario)
+    pts, colours, labels = [], [], []
+    for pid, x, y in probe_points(case_obj.scenario, geom):
+        rows = [r for r in cmp.rows if r.case == case_obj.name and r.probe == pid]
+        pts.append((x, y))
+        if not rows:
+            colours.append(NO_DATA_COLOUR)
+            labels.append(f"{pid}: not measured")
+            continue
+        worst = max(rows, key=lambda r: math.inf if r.z is None else abs(r.z))
+        colours.append(z_colour(worst.z))
+        z = "no model value" if worst.z is None else f"z {worst.z:+.1f}"
+        n_fail = sum(not r.agrees for r in rows)
+        labels.append(f"{pid}: {z}, {n_fail}/{len(rows)} fail"
+                      + (f" ({worst.direction})" if n_fail else ""))
+    radius = case_obj.scenario.observe.probe_radius_mm * 1e-3 * 0.6
+    rec.log(f"/cases/{case_obj.name}/run/pass/residuals",
+            rr.Points2D(pts, radii=radius, colors=colours, labels=labels, draw_order=50.0,
+                        show_labels=True), static=True)
+
+
+def _log_bars(rec, study, cmp: Comparison) -> None:
+    names = [c.name for c in study.cases]
+    for q in BAR_QUANTITIES:
+        meas, model = np.full(len(names), np.nan), np.full(len(names), np.nan)
+        for i, case in enumerate(names):
+            hit = [r for r in cmp.rows if r.case == case and r.quantity == q and r.probe is None]
+            if hit:
+                meas[i] = hit[0].measured
+                model[i] = np.nan if hit[0].model is None else hit[0].model
+        if np.isnan(meas).all():
+            continue
+        x = np.arange(len(names), dtype=float)
+        rec.log(f"/bars/{q}/measured", rr.BarChart(np.nan_to_num(meas), abscissa=x - 0.2,
+                                                   widths=np.full(len(x), 0.38),
+                                                   color=MEASURED_COLOUR), static=True)
+        rec.log(f"/bars/{q}/model", rr.BarChart(np.nan_to_num(model), abscissa=x + 0.2,
+                                                widths=np.full(len(x), 0.38),
+                                                color=MODEL_COLOUR), static=True)
+
+
+def compare_blueprint(study, cmp: Comparison) -> rrb.Blueprint:
+    tabs = [rrb.Horizontal(
+        rrb.Vertical(rrb.TextDocumentView(origin="/summary/failures", name="where it fails"),
+                     rrb.TextDocumentView(origin="/summary/table", name="table, worst first"),
+                     row_shares=[1, 3]),
+        rrb.Vertical(*[rrb.BarChartView(origin=f"/bars/{q}", name=f"{LABELS[q]}: measured "
+                                        f"(grey) vs model (orange), cases: "
+                                        f"{', '.join(c.name for c in study.cases)}")
+                       for q in BAR_QUANTITIES]),
+        name="summary")]
+    for case in study.cases:
+        tabs.append(rrb.Horizontal(
+            rrb.Spatial2DView(origin=f"/cases/{case.name}/run",
+                              contents=f"/cases/{case.name}/run/pass/**",
+                              name=f"{case.name}: run and residuals"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin=f"/cases/{case.name}/probe_velocity",
+                                   name="probe velocity (m/s): model line, measured points"),
+                rrb.TimeSeriesView(origin=f"/cases/{case.name}/discharge_mass",
+                                   name="discharged mass (kg)"),
+                rrb.TimeSeriesView(origin=f"/cases/{case.name}/run/probes",
+                                   name="representative run: probe speeds (sim_time)")),
+            name=case.name))
+    return rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=True)
+
+
+def write_compare_recording(path: Path, study, cmp: Comparison, ensembles: dict,
+                            *, runs: bool = True) -> Path:
+    """Write the recording; with `runs`, each case's first seed runs again in this process
+    with the run recorder streaming into the same recording (same seed, same result)."""
+    from .record import RerunRecorder
+    from .simulate import run
+
+    path = Path(path)
+    tmp = path.with_name(path.name + ".partial")
+    rec = rr.RecordingStream("orepass", recording_id=f"compare-{study.name}")
+    rec.set_sinks(rr.FileSink(str(tmp)), default_blueprint=compare_blueprint(study, cmp))
+    try:
+        rec.log("/summary/table", rr.TextDocument(table_markdown(cmp),
+                                                  media_type="text/markdown"), static=True)
+        rec.log("/summary/failures", rr.TextDocument(failures_markdown(cmp),
+                                                     media_type="text/markdown"), static=True)
+        _log_bars(rec, study, cmp)
+        for case in study.cases:
+            _log_case_series(rec, case.name, cmp, ensembles[case.name])
+            _log_residual_markers(rec, case, cmp)
+            if runs:
+                recorder = RerunRecorder(path, fps=case.scenario.recording.fps,
+                                         contacts=case.scenario.recording.contacts,
+                                         stream=rec, prefix=f"/cases/{case.name}/run")
+                run(case.scenario, study.seeds(case)[0], recorder=recorder)
+        rec.flush()
+    finally:
+        rec.disconnect()
+    tmp.replace(path)
+    return path

@@ -1,0 +1,37 @@
+"""Run every case of a study over its seeds (one process pool for all cases).
+
+Results depend only on (scenario, seed), never on the worker or the order, so a pool run and a
+single-process run give identical numbers.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from .runner import Job, run_jobs
+
+
+def run_study(study, *, seeds: int | None = None, workers: int | None = None,
+              on_done: Callable[[str, int, int], None] | None = None) -> dict[str, list]:
+    """{case name: [RunResult per seed]}; `seeds` overrides every case's count.
+
+    `on_done(case, done, total)` is called as each run finishes (one progress bar per case).
+    """
+    jobs, owner = [], []
+    for case in study.cases:
+        for seed in study.seeds(case, seeds):
+            jobs.append(Job(case.scenario, seed))
+            owner.append(case.name)
+    totals = {c.name: owner.count(c.name) for c in study.cases}
+    done = dict.fromkeys(totals, 0)
+
+    def progress(i: int, _result) -> None:
+        done[owner[i]] += 1
+        if on_done:
+            on_done(owner[i], done[owner[i]], totals[owner[i]])
+
+    results = run_jobs(jobs, workers=workers, on_done=progress)
+    out: dict[str, list] = {c.name: [] for c in study.cases}
+    for name, r in zip(owner, results):
+        out[name].append(r)
+    return out

@@ -1,0 +1,215 @@
+"""Measurement files: the tidy CSV contract of DESIGN.md, loaded and checked against a study.
+
+One measured value a row: ``case, quantity, probe, time_s, value, sigma, n``. Lines starting
+with ``#`` are comments (a file can carry its own assumptions). Columns a user added (a note,
+an operator) are kept out of the comparison with a notice. Every error names the file, the line,
+the column and what was expected.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import InputError
+
+COLUMNS = ("case", "quantity", "probe", "time_s", "value", "sigma", "n")
+
+
+@dataclass(frozen=True)
+class Quantity:
+    name: str
+    unit: str
+    probe: str          # "required" | "optional" | "never"
+    time: bool          # a value at a time since the gate opened
+    lo: float
+    hi: float
+    meaning: str
+
+
+QUANTITIES = {q.name: q for q in (
+    Quantity("flow_velocity", "m/s", "optional", False, -math.inf, math.inf,
+             "mean steady downward speed; empty probe: averaged over the probes"),
+    Quantity("probe_velocity", "m/s", "required", True, -math.inf, math.inf,
+             "downward speed at one probe and time"),
+    Quantity("arched", "", "never", False, 0.0, 1.0,
+             "fraction of trials in which a stable arch stopped the flow"),
+    Quantity("discharge_mass", "kg", "never", True, 0.0, math.inf,
+             "cumulative mass out of the gate at a time"),
+    Quantity("discharge_rate", "kg/s", "never", False, 0.0, math.inf,
+             "steady mass flow rate out of the gate"),
+)}
+
+
+@dataclass(frozen=True)
+class Measurement:
+    case: str
+    quantity: str
+    probe: int | None
+    time: float | None      # s since the gate opened
+    value: float
+    sigma: float
+    n: int
+    line: int
+
+    @property
+    def key(self) -> tuple:
+        return (self.case, self.quantity, self.probe, self.time)
+
+
+@dataclass(frozen=True)
+class Measurements:
+    source: str
+    rows: tuple[Measurement, ...]
+    notices: tuple[str, ...] = ()
+
+    def for_case(self, case: str) -> list[Measurement]:
+        return [m for m in self.rows if m.case == case]
+
+
+def _float(where: str, col: str, text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise InputError(where, f"column {col}", f"'{text}' is not a number") from None
+    if not math.isfinite(x):
+        raise InputError(where, f"column {col}", f"'{text}' is not a finite number")
+    return x
+
+
+def _row(where: str, rec: dict, study, probes_of: dict, line: int) -> Measurement:
+    case = rec["case"].strip()
+    if case not in probes_of:
+        raise InputError(where, "column case", f"unknown case '{case}' (the study's cases: "
+                                               f"{', '.join(probes_of)})")
+    qname = rec["quantity"].strip()
+    if qname not in QUANTITIES:
+        raise InputError(where, "column quantity", f"unknown quantity '{qname}' (allowed: "
+                                                   f"{', '.join(QUANTITIES)})")
+    q = QUANTITIES[qname]
+    probe_text, time_text = rec["probe"].strip(), rec["time_s"].strip()
+    probe = None
+    if probe_text:
+        if q.probe == "never":
+            raise InputError(where, "column probe", f"must be empty for {qname} (a whole-test "
+                                                    f"value)")
+        try:
+            probe = int(probe_text)
+        except ValueError:
+            raise InputError(where, "column probe", f"'{probe_text}' is not a probe id (an "
+                                                    f"integer)") from None
+        if probe not in probes_of[case]:
+            raise InputError(where, "column probe", f"unknown probe {probe} in case '{case}' "
+                             f"(its probes: {', '.join(map(str, probes_of[case]))})")
+    elif q.probe == "required":
+        raise InputError(where, "column probe", f"missing: {qname} needs a probe id")
+    time = None
+    if time_text:
+        if not q.time:
+            raise InputError(where, "column time_s", f"must be empty for {qname} (not a value "
+                                                     f"at a time)")
+        time = _float(where, "time_s", time_text)
+        cap = study.case(case).scenario.procedure.flow_time_s
+        if not 0 <= time <= cap:
+            raise InputError(where, "column time_s", f"{time:g} s is beyond the run: case "
+                             f"'{case}' flows from 0 to {cap:g} s after the gate opens "
+                             f"(its scenario's procedure.flow_time_s)")
+    elif q.time:
+        raise InputError(where, "column time_s", f"missing: {qname} is a value at a time "
+                                                 f"(seconds since the gate opened)")
+    value = _float(where, "value", rec["value"].strip())
+    if not q.lo <= value <= q.hi:
+        what = "a fraction" if qname == "arched" else f"{qname}"
+        raise InputError(where, "column value", f"{value:g} is outside [{q.lo:g}, {q.hi:g}] "
+                                                f"({what}{', ' + q.unit if q.unit else ''})")
+    sigma = _float(where, "sigma", rec["sigma"].strip())
+    if sigma <= 0:
+        raise InputError(where, "column sigma", f"{sigma:g} must be > 0 (the one-sigma "
+                         f"uncertainty of the value; give your best estimate, never 0)")
+    n_text = rec["n"].strip()
+    try:
+        n = int(n_text)
+    except ValueError:
+        raise InputError(where, "column n", f"'{n_text}' is not a trial count (an integer "
+                                            f">= 1)") from None
+    if n < 1:
+        raise InputError(where, "column n", f"{n} must be >= 1 (the number of trials behind "
+                                            f"the value)")
+    return Measurement(case, qname, probe, time, value, sigma, n, line)
+
+
+def load_measurements(path: str | Path, study) -> Measurements:
+    """Read and check a measurement CSV against `study` (its cases, probes and run times)."""
+    from .geometry import build_geometry, probe_points
+
+    path = Path(path)
+    source = str(path)
+    if not path.is_file():
+        raise InputError(source, "file", "not found (a measurement CSV with columns "
+                                         f"{', '.join(COLUMNS)})")
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(source, "file", f"cannot be read as UTF-8 text ({exc})") from None
+    numbered = [(i + 1, ln) for i, ln in enumerate(lines)
+                if ln.strip() and not ln.lstrip().startswith("#")]
+    if not numbered:
+        raise InputError(source, "file", f"empty: expected a header line "
+                                         f"{','.join(COLUMNS)} and one row per measured value")
+    reader = csv.reader([ln for _, ln in numbered])
+    header_line = numbered[0][0]
+    header = [h.strip() for h in next(reader)]
+    missing = [c for c in COLUMNS if c not in header]
+    if missing:
+        raise InputError(f"{source}:{header_line}", "header",
+                         f"missing column(s) {', '.join(missing)} (expected "
+                         f"{','.join(COLUMNS)}; extra columns are allowed)")
+    dupes = {h for h in header if header.count(h) > 1}
+    if dupes:
+        raise InputError(f"{source}:{header_line}", "header",
+                         f"column(s) {', '.join(sorted(dupes))} appear more than once")
+    extra = [h for h in header if h not in COLUMNS]
+    notices = ([f"{source}: column(s) {', '.join(extra)} not part of the contract: ignored"]
+               if extra else [])
+    probes_of = {c.name: [pid for pid, _, _ in probe_points(c.scenario,
+                                                             build_geometry(c.scenario))]
+                 for c in study.cases}
+    rows, seen = [], {}
+    for (line, _), fields in zip(numbered[1:], reader):
+        where = f"{source}:{line}"
+        if len(fields) != len(header):
+            raise InputError(where, "row", f"{len(fields)} fields, the header has "
+                                           f"{len(header)}")
+        m = _row(where, dict(zip(header, fields)), study, probes_of, line)
+        if m.key in seen:
+            raise InputError(where, "row", f"the same value (case {m.case}, {m.quantity}, "
+                             f"probe {m.probe}, time {m.time}) is already on line "
+                             f"{seen[m.key]}")
+        seen[m.key] = line
+        rows.append(m)
+    if not rows:
+        raise InputError(source, "file", "has a header but no measured values")
+    return Measurements(source, tuple(rows), tuple(notices))
+
+
+def write_measurements(path: str | Path, rows, header_comment: str = "") -> None:
+    """Write rows in the contract format (atomically: a reader never sees half a file)."""
+    import os
+
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with tmp.open("w", newline="", encoding="utf-8") as fh:
+            for ln in header_comment.splitlines():
+                fh.write(f"# {ln}\n".replace("# \n", "#\n"))
+            w = csv.writer(fh)
+            w.writerow(COLUMNS)
+            for m in rows:
+                w.writerow([m.case, m.quantity, "" if m.probe is None else m.probe,
+                            "" if m.time is None else f"{m.time:g}", f"{m.value:.6g}",
+                            f"{m.sigma:.6g}", m.n])
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

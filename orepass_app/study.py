@@ -1,0 +1,172 @@
+"""Study files (TOML): the cases a comparison runs, their seed counts and the measurement file.
+
+A study is what `orepass compare` (and later `diagnose`, `calibrate`, `synth`) works on:
+
+    [study]
+    name = "lopes2019"
+    measurements = "measurements.csv"   # relative to the study file
+    seeds = 4                           # runs per case (arching is a probability)
+
+    [[cases]]
+    name = "gravel1"
+    scenario = "gravel1.toml"           # relative to the study file, or a shipped name
+    seeds = 4                           # optional: this case's own count
+
+    [[effects]]                         # optional: added to every case's scenario
+    name = "rolling_resistance"
+    mu_r = 0.1
+
+Paths are resolved against the study file's directory, so a study travels with its files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import InputError
+from .scenario import Scenario, load_scenario, parse_effects
+from .shipped import SCENARIO_DIR
+
+SEEDS_MAX = 10_000
+STUDY_KEYS = {"name": "study name (default: the directory name)",
+              "description": "one line",
+              "measurements": "measurement CSV, relative to the study file (optional)",
+              "seeds": f"runs per case, an integer in [1, {SEEDS_MAX}] (default 4)",
+              "first_seed": "seed of each case's first run, an integer >= 0 (default 1)",
+              "note": "free text, ignored"}
+CASE_KEYS = {"name": "case name, as the measurement file's `case` column spells it",
+             "scenario": "scenario .toml, relative to the study file, or a shipped name",
+             "seeds": "this case's own run count (default: [study] seeds)",
+             "note": "free text, ignored"}
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    scenario: Scenario          # with the study's [[effects]] applied
+    scenario_path: str
+    seeds: int
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    source: str
+    description: str
+    measurements: Path | None
+    cases: tuple[Case, ...]
+    first_seed: int = 1
+    effects: tuple = ()
+
+    def case(self, name: str) -> Case:
+        for c in self.cases:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+    def seeds(self, case: Case, count: int | None = None) -> list[int]:
+        """The seeds of a case's ensemble: the same for every candidate model, so they compare
+        fairly (common random numbers)."""
+        n = case.seeds if count is None else count
+        return list(range(self.first_seed, self.first_seed + n))
+
+    def with_effects(self, effects: tuple) -> "Study":
+        """The same study with `effects` (name, params) added to every case, replacing an
+        effect of the same name."""
+        names = {name for name, _ in effects}
+        cases = tuple(dataclasses.replace(
+            c, scenario=dataclasses.replace(
+                c.scenario, effects=tuple(e for e in c.scenario.effects if e[0] not in names)
+                + tuple(effects)))
+            for c in self.cases)
+        merged = tuple(e for e in self.effects if e[0] not in names) + tuple(effects)
+        return dataclasses.replace(self, cases=cases, effects=merged)
+
+
+def _int(source: str, where: str, value, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise InputError(source, where, f"expected an integer in [{lo}, {hi}], got {value!r}")
+    return value
+
+
+def _str(source: str, where: str, value) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise InputError(source, where, f"expected a non-empty string, got {value!r}")
+    return value
+
+
+def _check_keys(source: str, where: str, table: dict, allowed: dict) -> None:
+    for key in table:
+        if key not in allowed:
+            raise InputError(source, f"{where}.{key}" if where else key,
+                             f"unknown key (allowed: {', '.join(allowed)})")
+
+
+def _scenario_path(base: Path, name: str) -> Path:
+    """Relative to the study file first, then a shipped name such as `lopes2019/gravel1`."""
+    local = base / name
+    if local.exists():
+        return local
+    shipped = SCENARIO_DIR / (name if name.endswith(".toml") else f"{name}.toml")
+    return shipped if shipped.exists() else local
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a study file; every problem is an InputError naming file and field."""
+    path = Path(path)
+    if not path.is_file():
+        shipped = SCENARIO_DIR / str(path) / "study.toml"
+        if shipped.is_file():                   # `orepass compare lopes2019`
+            path = shipped
+        else:
+            raise InputError(str(path), "file", "not found (give a study .toml, or a shipped "
+                                                "study such as lopes2019 or quick)")
+    source = str(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(source, "file", f"not valid TOML ({exc})") from None
+    for key in data:
+        if key not in ("study", "cases", "effects"):
+            raise InputError(source, key, "unknown section (allowed: [study], [[cases]], "
+                                          "[[effects]])")
+    head = data.get("study", {})
+    if not isinstance(head, dict):
+        raise InputError(source, "study", "expected a table [study]")
+    _check_keys(source, "study", head, STUDY_KEYS)
+    seeds = _int(source, "study.seeds", head.get("seeds", 4), 1, SEEDS_MAX)
+    first_seed = _int(source, "study.first_seed", head.get("first_seed", 1), 0, 2**31 - 1)
+    meas = head.get("measurements")
+    meas_path = (path.parent / _str(source, "study.measurements", meas)) if meas is not None \
+        else None
+    effects = parse_effects(data.get("effects", []), source)
+    raw_cases = data.get("cases")
+    if not isinstance(raw_cases, list) or not raw_cases:
+        raise InputError(source, "cases", "missing: a study needs at least one [[cases]] with "
+                                          "name and scenario")
+    cases, seen = [], set()
+    for i, table in enumerate(raw_cases):
+        where = f"cases[{i}]"
+        if not isinstance(table, dict):
+            raise InputError(source, where, "expected a table [[cases]]")
+        _check_keys(source, where, table, CASE_KEYS)
+        name = _str(source, f"{where}.name", table.get("name"))
+        if name in seen:
+            raise InputError(source, f"{where}.name", f"case '{name}' is listed twice")
+        seen.add(name)
+        scen_name = _str(source, f"{where}.scenario", table.get("scenario"))
+        scen_path = _scenario_path(path.parent, scen_name)
+        if not scen_path.is_file():
+            raise InputError(source, f"{where}.scenario", f"'{scen_name}' not found next to "
+                                                          f"the study or among the shipped "
+                                                          f"scenarios")
+        scenario = load_scenario(scen_path)
+        n = _int(source, f"{where}.seeds", table.get("seeds", seeds), 1, SEEDS_MAX)
+        cases.append(Case(name, scenario, str(scen_path), n))
+    study = Study(name=head.get("name", path.parent.name), source=source,
+                  description=head.get("description", ""), measurements=meas_path,
+                  cases=tuple(cases), first_seed=first_seed)
+    return study.with_effects(effects) if effects else study
