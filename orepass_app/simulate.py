@@ -94,9 +94,15 @@ class Simulation:
         self.scenario, self.seed = scenario, seed
         self.recorder, self.on_progress = recorder, on_progress
         rng = np.random.default_rng(seed)
+        effects = scenario.make_effects()
+        overrides = {k: v for e in effects for k, v in e.material_overrides(
+            scenario.material).items()}
+        if overrides:                   # a value-type effect (wall_friction) changes [material]
+            scenario = scenario.with_overrides(material=overrides)
+            self.scenario = scenario
         self.geom = geom = build_geometry(scenario)
         self.world = world = World(scenario, geom, generate_fill(scenario, geom, rng),
-                                   effects=scenario.make_effects())
+                                   effects=effects)
         pr, ob = scenario.procedure, scenario.observe
         self.guard = TunnellingGuard(world, f"{scenario.source} (seed {seed})")
         self.probes = ProbeSampler(probe_points(scenario, geom), ob.probe_radius_mm * 1e-3, world)

@@ -146,7 +146,8 @@ class World:
         ids, f = self._raw_bodies()
         codes = self._codes(ids)
         st = self._state_from(codes, f)
-        contacts = self.read_contacts() if any(e.needs_contacts for e in self.effects) else None
+        contacts = (self.read_contacts(touching=True)
+                    if any(e.needs_contacts for e in self.effects) else None)
         self._torque[:] = 0.0
         self._force[:] = 0.0
         for effect in self.effects:
@@ -191,14 +192,18 @@ class World:
         return State(pid=pid[order], pos=f[:, 0:2].copy(), vel=f[:, 2:4].copy(),
                      angvel=f[:, 4].copy())
 
-    def read_contacts(self) -> Contacts:
+    def read_contacts(self, touching: bool = False) -> Contacts:
+        """Contacts that carried an impulse in the last step; with `touching`, every pair in
+        contact (cohesion acts on grains that touch while pulling apart)."""
         buf = self._buf
         buf.clear()
         pb.get_space_arbiters(self.space, _ARB_FIELDS, buf)
         ints = np.frombuffer(buf.int_buf(), dtype=np.uintp).reshape(-1, 3).astype(np.uint64)
         f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)
         ca, cb = self._codes(ints[:, 0]), self._codes(ints[:, 1])
-        live = (ints[:, 2] > 0) & ((f[:, 0] != 0) | (f[:, 1] != 0))
+        live = ints[:, 2] > 0
+        if not touching:
+            live &= (f[:, 0] != 0) | (f[:, 1] != 0)
         swap = ca < 0                           # put the particle first
         a = np.where(swap, cb, ca)[live]
         b = np.where(swap, ca, cb)[live]
@@ -213,7 +218,7 @@ class World:
         for i in np.asarray(pids, dtype=int):
             if self.alive[i]:
                 body = self._bodies[i]
-                self.space.remove(body, *body.shapes)
+                self.space.remove(body, *body.shapes, *body.constraints)
                 self.alive[i] = False
                 self._n_alive -= 1
 

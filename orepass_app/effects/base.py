@@ -37,6 +37,9 @@ class Effect:
     summary: ClassVar[str] = ""
     params: ClassVar[dict[str, Param]] = {}
     needs_contacts: ClassVar[bool] = True
+    # True for a miscalibrated value rather than missing physics (wall_friction): a diagnosis
+    # that picks it says "nothing is missing, a value is off"
+    is_parameter: ClassVar[bool] = False
 
     def __init__(self, **values: float):
         unknown = set(values) - set(self.params)
@@ -67,6 +70,10 @@ class Effect:
     def apply(self, world, bodies, contacts) -> None:
         """Before each step: add forces/torques via world.add_torque / world.add_force."""
 
+    def material_overrides(self, material) -> dict:
+        """Changes to the scenario's [material] for the whole run (a value, not a force)."""
+        return {}
+
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v:g}" for k, v in self.values.items())
         return f"{self.name}({args})"
@@ -88,7 +95,8 @@ def _load_builtins() -> None:
     global _BUILTINS_LOADED
     if not _BUILTINS_LOADED:
         _BUILTINS_LOADED = True
-        from . import rolling_resistance  # noqa: F401  (registers itself)
+        from . import (air_drag, cohesion, plate_friction,  # noqa: F401  (register
+                       rolling_resistance, wall_friction)   # themselves)
         for ep in entry_points(group="orepass.effects"):
             register(ep.load())
 

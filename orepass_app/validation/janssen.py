@@ -189,7 +189,8 @@ def measure_column(scenario: Scenario, seed: int, lock_rotation: bool = False) -
         vint += _vertical_integral(world, st, c, F, on_side, gate_body.position.y)
         fn, ft = np.abs(F[on_side, 0]), np.abs(F[on_side, 1])
         loaded = fn > 0
-        ratio = ft[loaded] / (mu_w * fn[loaded])
+        ratio = (ft[loaded] / (mu_w * fn[loaded]) if mu_w > 0     # frictionless walls: no
+                 else np.zeros(0))                                 # Coulomb ratio to report
         n_wall += len(ratio)
         n_sliding += int((ratio >= 0.98).sum())
         max_ratio = max(max_ratio, float(ratio.max(initial=0.0)))
