@@ -57,7 +57,8 @@ class OrepassApp(typer.Typer):
 app = OrepassApp(add_completion=False, no_args_is_help=True, pretty_exceptions_show_locals=False,
                  help="orepass: DEM simulation of granular flow in ore passes (pymunk + Rerun).")
 err = Console(stderr=True, soft_wrap=True)
-out = Console(soft_wrap=True)
+# a pipe or a file gets 160 columns: rich's default of 80 would wrap every table cell
+out = Console(soft_wrap=True, width=None if sys.stdout.isatty() else 160)
 
 
 def echo_error(message: str) -> None:
@@ -175,6 +176,19 @@ FLOW_TIME_HELP = (f"Cap on simulated time after the gate opens, in seconds (> 0,
 SEED_HELP = "Random seed, an integer >= 0 (no unit): same scenario + seed = same result."
 
 
+SEEDS_HELP = "Runs per case (an integer >= 1; default: the study's count per case)."
+WORKERS_HELP = "Worker processes (a count; 0 = one per core)."
+EFFECTS_MODULE_HELP = ("A Python file of user effects to load (a path; repeat for several): "
+                       "effects never load from a scenario file.")
+
+
+def load_user_effects(paths: list[Path] | None) -> None:
+    from .effects import load_effects_module
+
+    for path in paths or []:
+        load_effects_module(path)
+
+
 @app.command("run")
 def run_cmd(
     scenario: str = typer.Argument(..., metavar="SCENARIO",
@@ -190,10 +204,13 @@ def run_cmd(
                                "http://127.0.0.1:9090 (gRPC on port 9876) and keep serving "
                                "after the run until Ctrl-C (flag)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar (flag)."),
+    effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
+                                                        help=EFFECTS_MODULE_HELP),
 ):
     """Run one scenario: fill, settle, open the gate, flow; write result.json + recording.rrd."""
     check_flow_time(flow_time)
     try:
+        load_user_effects(effects_module)
         result = run_one(scenario, seed, out_dir, flow_time=flow_time, spawn=spawn, serve=serve,
                          show_progress=not quiet)
     except InputError as exc:
@@ -372,7 +389,7 @@ def print_comparison(cmp, max_rows: int) -> None:
                       "-" if r.residual is None else f"{r.residual:+.3g}",
                       "-" if r.z is None else f"{r.z:+.1f}",
                       "[green]agrees[/]" if r.agrees else "[red]fails[/]")
-    out.print(table, width=max(out.width, 150))    # a pipe would otherwise wrap every cell
+    out.print(table)
     if len(rows) < len(cmp.rows):
         hidden = cmp.rows[len(rows):]
         out.print(f"... {len(hidden)} more rows ({sum(not r.agrees for r in hidden)} failing); "
@@ -389,8 +406,6 @@ def print_comparison(cmp, max_rows: int) -> None:
         out.print(f"- {f['sentence']}")
 
 
-SEEDS_HELP = "Runs per case (an integer >= 1; default: the study's count per case)."
-WORKERS_HELP = "Worker processes (a count; 0 = one per core)."
 
 
 @app.command("compare")
@@ -408,11 +423,14 @@ def compare_cmd(
                                            "series, residual markers, each case's first run)."),
     max_rows: int = typer.Option(30, "--rows", min=0, help="Table rows to print (a count; "
                                  "0 = all)."),
+    effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
+                                                        help=EFFECTS_MODULE_HELP),
 ):
     """Run every case over seeds and compare with the measurements: where the model fails."""
     from .compare import compare
 
     try:
+        load_user_effects(effects_module)
         study_obj, meas = _load_comparison_inputs(study, measurements)
         if out_dir is not None:
             try:
@@ -449,6 +467,100 @@ def compare_cmd(
         write_json_atomic(out_dir / "compare.json", cmp.to_json_dict())
         typer.echo(f"wrote {out_dir / 'compare.json'} and {rrd} (open with `rerun {rrd}`)",
                    err=True)
+
+
+@app.command("effects")
+def effects_cmd(
+    as_json: bool = typer.Option(False, "--json", help="Print the list as JSON instead of the "
+                                 "table (flag)."),
+    effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
+                                                        help=EFFECTS_MODULE_HELP),
+):
+    """List the physical effects (built-in and loaded): parameters, off value, bounds, unit."""
+    from .effects import available
+
+    try:
+        load_user_effects(effects_module)
+    except InputError as exc:
+        fail(exc)
+    effects = available()
+    if as_json:
+        typer.echo(json.dumps([dict(name=cls.name, summary=cls.summary,
+                                    kind="parameter" if cls.is_parameter else "physics",
+                                    module=cls.__module__,
+                                    params={k: dict(off=p.off, lo=p.lo, hi=p.hi, unit=p.unit,
+                                                    meaning=p.meaning)
+                                            for k, p in cls.params.items()})
+                               for cls in effects.values()], indent=2))
+        return
+    table = Table("effect", "parameter", "off", "bounds", "unit", "meaning",
+                  title="orepass effects (add under \\[[effects]] in a scenario or study)")
+    for cls in effects.values():
+        for i, (k, p) in enumerate(cls.params.items()):
+            table.add_row(cls.name if i == 0 else "", k, f"{p.off:g}", f"[{p.lo:g}, {p.hi:g}]",
+                          p.unit, p.meaning)
+    out.print(table)
+    for cls in effects.values():
+        out.print(f"{cls.name}: {cls.summary}")
+
+
+@app.command("synth")
+def synth_cmd(
+    study: str = typer.Argument(..., metavar="STUDY", help="Study .toml file, or a shipped "
+                                "study name (lopes2019, quick)."),
+    hide: Optional[list[str]] = typer.Option(None, "--hide", help="EFFECT:param=value,... "
+                                             "the truth model has and the study lacks (repeat "
+                                             "for several; none: the study's own model)."),
+    noise: float = typer.Option(0.0, "--noise", min=0.0, max=1.0, help="Relative measurement "
+                                "noise (a fraction, 0-1: 0.05 = 5% of each value, one sigma)."),
+    seeds: Optional[int] = typer.Option(None, "--seeds", min=1, max=10_000, help=SEEDS_HELP),
+    out_file: Path = typer.Option(..., "--out", help="Measurement CSV to write (a path in an "
+                                  "existing directory); the "
+                                  "truth goes beside it as FILE.truth.json."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the noise generator, an integer "
+                             ">= 0 (no unit)."),
+    workers: int = typer.Option(0, "--workers", min=0, help=WORKERS_HELP),
+    effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
+                                                        help=EFFECTS_MODULE_HELP),
+):
+    """Measurements from a truth model with a hidden effect, in the measurement-file format."""
+    import dataclasses
+
+    import numpy as np
+
+    from .effects import parse_effect_spec
+    from .measurements import write_measurements
+    from .study import load_study
+    from .synth import TRUTH_FIRST_SEED, synthesize
+
+    try:
+        load_user_effects(effects_module)
+        study_obj = load_study(study)
+        hidden = [parse_effect_spec(h, "--hide") for h in hide or []]
+        if not out_file.parent.is_dir():
+            raise InputError("", "--out", f"{out_file.parent} is not a directory")
+    except InputError as exc:
+        fail(exc)
+    effects = tuple((name, tuple(sorted(v.items()))) for name, v in hidden)
+    truth = dataclasses.replace(study_obj.with_effects(effects), first_seed=TRUTH_FIRST_SEED)
+    try:
+        ensembles = run_ensembles(truth, seeds, workers)
+    except PhysicsError as exc:
+        fail(exc, code=EXIT_PHYSICS)
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted: {out_file} not written", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    rows = synthesize(study_obj, ensembles, noise=noise, rng=np.random.default_rng(seed))
+    truth_path = out_file.with_name(out_file.name + ".truth.json")
+    write_json_atomic(truth_path, dict(study=study_obj.source, hidden=[
+        dict(effect=n, params=v) for n, v in hidden], noise=noise, noise_seed=seed,
+        first_seed=TRUTH_FIRST_SEED, seeds={k: len(v) for k, v in ensembles.items()}))
+    write_measurements(out_file, rows, header_comment=(
+        f"Synthetic measurements for {study_obj.name} by `orepass synth` (orepass "
+        f"{__import__('orepass_app').__version__}).\nEach value: the mean over the truth "
+        f"model's runs (seeds from {TRUTH_FIRST_SEED}); sigma: their standard error and "
+        f"{noise:g} relative noise.\nThe truth model is in {truth_path.name}."))
+    typer.echo(f"wrote {len(rows)} values to {out_file} (truth: {truth_path})", err=True)
 
 
 def main() -> None:  # pragma: no cover - console entry

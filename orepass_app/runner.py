@@ -21,6 +21,14 @@ class Job:
     flow_time: float | None = None
 
 
+def _load_user_effects(paths: tuple[str, ...]) -> None:
+    """Worker initializer: register the user effect files the parent loaded."""
+    from .effects import load_effects_module
+
+    for path in paths:
+        load_effects_module(path)
+
+
 def _run_job(job: Job) -> RunResult:
     return run(job.scenario, job.seed, flow_time=job.flow_time)
 
@@ -41,7 +49,10 @@ def run_jobs(jobs: Sequence[Job], workers: int | None = None,
             if on_done:
                 on_done(i, out[-1])
         return out
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+    from .effects.base import LOADED_MODULES
+
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), initializer=_load_user_effects,
+                             initargs=(tuple(LOADED_MODULES),)) as pool:
         futures = {pool.submit(_run_job, job): i for i, job in enumerate(jobs)}
         results: list[RunResult | None] = [None] * len(jobs)
         try:

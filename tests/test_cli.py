@@ -33,7 +33,9 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--help": ["help"], "--quick": ["flag", "minutes"],
                 "--only": ["comma-separated"], "--workers": ["count", "0 = one per core"],
                 "--measurements": ["path", "CSV"], "--seeds": ["integer", ">= 1"],
-                "--json": ["flag", "JSON"], "--rows": ["count", "0 = all"]}
+                "--json": ["flag", "JSON"], "--rows": ["count", "0 = all"],
+                "--effects-module": ["path", "scenario file"], "--hide": ["EFFECT:param=value"],
+                "--noise": ["fraction", "0-1"]}
 
 
 def _flat(text: str) -> str:

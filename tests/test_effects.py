@@ -234,6 +234,9 @@ def test_every_builtin_effect_is_registered_with_bounds_that_contain_off():
     for cls in available().values():
         import sys
 
+        if not cls.__module__.startswith("orepass_app."):
+            continue                  # a user effect another test loaded
+
         assert sys.modules[cls.__module__].__doc__ and cls.summary
         for p in cls.params.values():
             assert p.lo <= p.off <= p.hi and p.unit and p.meaning

@@ -115,11 +115,18 @@ def get_effect(name: str, source: str = "") -> type[Effect]:
     return effects[name]
 
 
+# Paths of the user effect files loaded in this process: worker processes load them again
+# (runner.py), whatever the multiprocessing start method.
+LOADED_MODULES: list[str] = []
+
+
 def load_effects_module(path: str | Path) -> list[str]:
     """Import a user's effects file (it registers its classes); returns the new names."""
-    path = Path(path)
+    path = Path(path).resolve()
     if not path.is_file():
         raise InputError(str(path), "--effects-module", "file not found")
+    if str(path) in LOADED_MODULES:
+        return []
     before = set(available())
     spec = importlib.util.spec_from_file_location(f"orepass_user_effects_{path.stem}", path)
     module = importlib.util.module_from_spec(spec)
@@ -128,4 +135,29 @@ def load_effects_module(path: str | Path) -> list[str]:
     except Exception as exc:
         raise InputError(str(path), "--effects-module", f"failed to import: "
                                                         f"{type(exc).__name__}: {exc}") from None
+    LOADED_MODULES.append(str(path))
     return sorted(set(available()) - before)
+
+
+def parse_effect_spec(text: str, option: str) -> tuple[str, dict[str, float]]:
+    """`NAME:param=value,param=value` (parameters optional) -> (name, {param: value}),
+    checked against the effect's parameters and their physical bounds."""
+    name, _, rest = text.partition(":")
+    cls = get_effect(name.strip())
+    values: dict[str, float] = {}
+    for item in filter(None, (x.strip() for x in rest.split(","))):
+        key, eq, val = item.partition("=")
+        key = key.strip()
+        if not eq or key not in cls.params:
+            raise InputError("", option, f"'{item}' in '{text}': expected param=value with "
+                             f"param one of {', '.join(cls.params)}")
+        try:
+            v = float(val)
+        except ValueError:
+            raise InputError("", option, f"'{val}' for {name}.{key} is not a number") from None
+        p = cls.params[key]
+        if not (math.isfinite(v) and p.lo <= v <= p.hi):
+            raise InputError("", option, f"{name}.{key} = {v:g} is outside the physical range "
+                             f"[{p.lo:g}, {p.hi:g}] {p.unit}".rstrip())
+        values[key] = v
+    return cls.name, values
