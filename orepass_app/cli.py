@@ -433,12 +433,7 @@ def compare_cmd(
         load_user_effects(effects_module)
         study_obj, meas = _load_comparison_inputs(study, measurements)
         if out_dir is not None:
-            try:
-                out_dir.mkdir(parents=True, exist_ok=True)
-                (out_dir / "compare.json").unlink(missing_ok=True)
-            except OSError as exc:
-                raise InputError("", "--out", f"{out_dir}: cannot use as output directory "
-                                              f"({exc.strerror or exc})") from None
+            _prepare_dir(out_dir, "compare.json")
     except InputError as exc:
         fail(exc)
     for notice in meas.notices:
@@ -561,6 +556,102 @@ def synth_cmd(
         f"model's runs (seeds from {TRUTH_FIRST_SEED}); sigma: their standard error and "
         f"{noise:g} relative noise.\nThe truth model is in {truth_path.name}."))
     typer.echo(f"wrote {len(rows)} values to {out_file} (truth: {truth_path})", err=True)
+
+
+@app.command("diagnose")
+def diagnose_cmd(
+    study: str = typer.Argument(..., metavar="STUDY", help="Study .toml file, or a shipped "
+                                "study name (lopes2019, quick)."),
+    measurements: Optional[Path] = typer.Option(None, "--measurements", help="Measurement CSV "
+                                                "(a path; default: the one the study names)."),
+    candidates: Optional[str] = typer.Option(None, "--candidates", help="Effects to try, "
+                                             "comma-separated (default: all; see `orepass "
+                                             "effects`)."),
+    seeds: Optional[int] = typer.Option(None, "--seeds", min=1, max=10_000, help=SEEDS_HELP),
+    workers: int = typer.Option(0, "--workers", min=0, help=WORKERS_HELP),
+    as_json: bool = typer.Option(False, "--json", help="Print the diagnosis as JSON instead "
+                                 "of the table (flag)."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Output directory (a path): "
+                                           "diagnose.json and diagnose.rrd (every "
+                                           "evaluation's score per candidate)."),
+    effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
+                                                        help=EFFECTS_MODULE_HELP),
+):
+    """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""
+    from .diagnose import diagnose
+    from .effects import available
+    from .evaluate import Evaluator
+
+    try:
+        load_user_effects(effects_module)
+        study_obj, meas = _load_comparison_inputs(study, measurements)
+        names = ([c.strip() for c in candidates.split(",") if c.strip()] if candidates
+                 else sorted(available()))
+        unknown = [n for n in names if n not in available()]
+        if unknown or not names:
+            raise InputError("", "--candidates", f"unknown effect(s) {', '.join(unknown)}; "
+                             f"available: {', '.join(sorted(available()))}")
+        if out_dir is not None:
+            _prepare_dir(out_dir, "diagnose.json")
+    except InputError as exc:
+        fail(exc)
+    for notice in meas.notices:
+        typer.echo(f"notice: {notice}", err=True)
+    evaluate = Evaluator(study_obj, meas, seeds=seeds, workers=workers or None)
+    count = [0]
+
+    def progress(text: str) -> None:
+        count[0] += 1
+        typer.echo(f"[{count[0]:3d}, {evaluate.runs} runs] {text}", err=True)
+
+    try:
+        result = diagnose(evaluate, names, progress=progress)
+    except PhysicsError as exc:
+        fail(exc, code=EXIT_PHYSICS)
+    except KeyboardInterrupt:
+        typer.echo("interrupted: no verdict (the runs done so far are not kept yet)", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    result["runs"] = evaluate.runs
+    if as_json:
+        typer.echo(json.dumps(_json_safe(result), indent=2))
+    else:
+        print_diagnosis(result)
+    if out_dir is not None:
+        from .diagnose_record import write_diagnose_recording
+
+        write_json_atomic(out_dir / "diagnose.json", result)
+        rrd = write_diagnose_recording(out_dir / "diagnose.rrd", result)
+        typer.echo(f"wrote {out_dir / 'diagnose.json'} and {rrd}", err=True)
+
+
+def _prepare_dir(out_dir: Path, result_name: str) -> None:
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / result_name).unlink(missing_ok=True)
+    except OSError as exc:
+        raise InputError("", "--out", f"{out_dir}: cannot use as output directory "
+                                      f"({exc.strerror or exc})") from None
+
+
+def print_diagnosis(result: dict) -> None:
+    base = result["baseline"]
+    table = Table("candidate", "fitted", "score", "BIC", "dBIC", "fixes", "leaves", "breaks",
+                  title=f"orepass diagnose: baseline score {base['score']:.2f} over "
+                        f"{base['values']} values (99% band if the model agrees: "
+                        f"{base['band_99'][0]:.2f}-{base['band_99'][1]:.2f}), "
+                        f"{len(base['failing'])} failing; BIC {base['bic']:.1f}")
+    best = result["candidates"][0]["bic"] if result["candidates"] else 0.0
+    for c in result["candidates"]:
+        fitted = ", ".join(f"{k} = {v:.4g}" + (f" ± {c['uncertainty'][k]:.2g}"
+                                               if math.isfinite(c["uncertainty"][k]) else "")
+                           for k, v in c["params"].items())
+        table.add_row(c["effect"] + (" (a value)" if c["kind"] == "parameter" else ""), fitted,
+                      f"{base['score']:.2f} -> {c['score']:.2f}", f"{c['bic']:.1f}",
+                      f"{c['bic'] - best:+.1f}", str(len(c["fixes"])), str(len(c["leaves"])),
+                      str(len(c["breaks"])))
+    out.print(table)
+    v = result["verdict"]
+    out.print(f"verdict: {v['status']}: {v['text']} ({result['runs']} runs)")
 
 
 def main() -> None:  # pragma: no cover - console entry

@@ -1,7 +1,7 @@
 """`orepass compare --out DIR` -> DIR/compare.rrd: the comparison where the user sees it.
 
-Entities (timeline `flow_time`, seconds since the gate opened, for the compared series; the
-representative runs keep their own `sim_time` / `step`):
+Entities (timeline `flow_time`, seconds since the gate opened, shared by the compared series
+and the representative runs, which also keep their own `sim_time` / `step`):
   /summary/table, /summary/failures           markdown: the table worst first; the sentences
   /bars/<quantity>/measured, .../model       one bar per case (cases in study order), measured
                                              left (grey), model right (orange)
@@ -10,7 +10,7 @@ representative runs keep their own `sim_time` / `step`):
   /cases/<case>/discharge_mass/{model,measured}
   /cases/<case>/run/...                      the case's representative run (its first seed),
                                              as `orepass run` records it
-  /cases/<case>/run/pass/residuals           each probe marked by its worst residual: colour
+  /cases/<case>/run/pass/residuals           each measured probe marked by its worst residual: colour
                                              green (|z| <= 2), orange (<= 3), red (fails);
                                              label: probe, z, direction
 """
@@ -29,7 +29,6 @@ from .geometry import build_geometry, probe_points
 
 MEASURED_COLOUR, MODEL_COLOUR = (180, 180, 180), (240, 140, 40)
 Z_COLOURS = ((2.0, (60, 200, 90)), (Z_FAIL, (240, 170, 40)), (math.inf, (230, 40, 40)))
-NO_DATA_COLOUR = (120, 120, 120)
 BAR_QUANTITIES = ("flow_velocity", "arched", "discharge_rate")
 
 
@@ -121,41 +120,49 @@ def _log_residual_markers(rec, case_obj, cmp: Comparison) -> None:
     pts, colours, labels = [], [], []
     for pid, x, y in probe_points(case_obj.scenario, geom):
         rows = [r for r in cmp.rows if r.case == case_obj.name and r.probe == pid]
-        pts.append((x, y))
-        if not rows:
-            colours.append(NO_DATA_COLOUR)
-            labels.append(f"{pid}: not measured")
+        if not rows:                    # not measured: the run's own probe ring shows it
             continue
+        pts.append((x, y))
         worst = max(rows, key=lambda r: math.inf if r.z is None else abs(r.z))
         colours.append(z_colour(worst.z))
         z = "no model value" if worst.z is None else f"z {worst.z:+.1f}"
         n_fail = sum(not r.agrees for r in rows)
         labels.append(f"{pid}: {z}, {n_fail}/{len(rows)} fail"
                       + (f" ({worst.direction})" if n_fail else ""))
+    if not pts:
+        return
     radius = case_obj.scenario.observe.probe_radius_mm * 1e-3 * 0.6
     rec.log(f"/cases/{case_obj.name}/run/pass/residuals",
             rr.Points2D(pts, radii=radius, colors=colours, labels=labels, draw_order=50.0,
                         show_labels=True), static=True)
 
 
+def _bar_quantities(cmp: Comparison) -> list[str]:
+    return [q for q in BAR_QUANTITIES
+            if any(r.quantity == q and r.probe is None for r in cmp.rows)]
+
+
 def _log_bars(rec, study, cmp: Comparison) -> None:
+    """One bar pair per measured case at the case's index in the study (unmeasured cases
+    leave a gap, never a zero bar); a missing model value is left out too."""
     names = [c.name for c in study.cases]
-    for q in BAR_QUANTITIES:
-        meas, model = np.full(len(names), np.nan), np.full(len(names), np.nan)
+    for q in _bar_quantities(cmp):
+        meas_x, meas, mod_x, mod = [], [], [], []
         for i, case in enumerate(names):
             hit = [r for r in cmp.rows if r.case == case and r.quantity == q and r.probe is None]
             if hit:
-                meas[i] = hit[0].measured
-                model[i] = np.nan if hit[0].model is None else hit[0].model
-        if np.isnan(meas).all():
-            continue
-        x = np.arange(len(names), dtype=float)
-        rec.log(f"/bars/{q}/measured", rr.BarChart(np.nan_to_num(meas), abscissa=x - 0.2,
-                                                   widths=np.full(len(x), 0.38),
+                meas_x.append(i - 0.2)
+                meas.append(hit[0].measured)
+                if hit[0].model is not None:
+                    mod_x.append(i + 0.2)
+                    mod.append(hit[0].model)
+        rec.log(f"/bars/{q}/measured", rr.BarChart(meas, abscissa=meas_x,
+                                                   widths=[0.38] * len(meas),
                                                    color=MEASURED_COLOUR), static=True)
-        rec.log(f"/bars/{q}/model", rr.BarChart(np.nan_to_num(model), abscissa=x + 0.2,
-                                                widths=np.full(len(x), 0.38),
-                                                color=MODEL_COLOUR), static=True)
+        if mod:
+            rec.log(f"/bars/{q}/model", rr.BarChart(mod, abscissa=mod_x,
+                                                    widths=[0.38] * len(mod),
+                                                    color=MODEL_COLOUR), static=True)
 
 
 def compare_blueprint(study, cmp: Comparison) -> rrb.Blueprint:
@@ -164,24 +171,34 @@ def compare_blueprint(study, cmp: Comparison) -> rrb.Blueprint:
                      rrb.TextDocumentView(origin="/summary/table", name="table, worst first"),
                      row_shares=[1, 3]),
         rrb.Vertical(*[rrb.BarChartView(origin=f"/bars/{q}", name=f"{LABELS[q]}: measured "
-                                        f"(grey) vs model (orange), cases: "
-                                        f"{', '.join(c.name for c in study.cases)}")
-                       for q in BAR_QUANTITIES]),
+                                        f"(grey) vs model (orange); x = case "
+                                        + ", ".join(f"{i} {c.name}"
+                                                    for i, c in enumerate(study.cases)))
+                       for q in _bar_quantities(cmp)]),
         name="summary")]
     for case in study.cases:
+        quantities = {r.quantity for r in cmp.rows if r.case == case.name}
+        plots = []
+        if "probe_velocity" in quantities:
+            plots.append(rrb.TimeSeriesView(
+                origin=f"/cases/{case.name}/probe_velocity",
+                name="probe velocity (m/s): model line, measured points"))
+        plots.append(rrb.TimeSeriesView(origin=f"/cases/{case.name}/discharge_mass",
+                                        name="discharged mass (kg): model line"
+                                        + (", measured points" if "discharge_mass" in quantities
+                                           else "")))
+        plots.append(rrb.TimeSeriesView(origin=f"/cases/{case.name}/run/probes",
+                                        name="representative run: probe speeds (m/s)",
+                                        plot_legend=rrb.Corner2D.RightTop))
         tabs.append(rrb.Horizontal(
             rrb.Spatial2DView(origin=f"/cases/{case.name}/run",
                               contents=f"/cases/{case.name}/run/pass/**",
                               name=f"{case.name}: run and residuals"),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin=f"/cases/{case.name}/probe_velocity",
-                                   name="probe velocity (m/s): model line, measured points"),
-                rrb.TimeSeriesView(origin=f"/cases/{case.name}/discharge_mass",
-                                   name="discharged mass (kg)"),
-                rrb.TimeSeriesView(origin=f"/cases/{case.name}/run/probes",
-                                   name="representative run: probe speeds (sim_time)")),
-            name=case.name))
-    return rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=True)
+            rrb.Vertical(*plots), name=case.name))
+    # flow_time: the measured series, the model's and the runs share it (seconds since the
+    # gate opened); the time panel opens on it
+    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="flow_time"),
+                         collapse_panels=True)
 
 
 def write_compare_recording(path: Path, study, cmp: Comparison, ensembles: dict,

@@ -1,6 +1,7 @@
 """Everything Rerun: one recording per run, batched (one call per entity per frame).
 
-Entities (timelines `sim_time` and `step`; SI units, y up as in the simulation):
+Entities (timelines `sim_time` and `step`, and from the gate's opening `flow_time`, seconds
+since it opened; SI units, y up as in the simulation):
   /pass                                  a static y-flip, so the 2D view (y down) shows y up
   /pass/walls                            the walls present (the feed box and gate until removed)
   /pass/probes                           measurement circles, labelled with their ids (static)
@@ -193,7 +194,7 @@ class RerunRecorder:
     # -- run loop hooks -------------------------------------------------------------------
     def start(self, world: World, probes: ProbeSampler, discharge: DischargeCounter) -> None:
         self.world, self._discharge, self._probes = world, discharge, probes
-        rec, geom = self.rec, world.geom
+        rec = self.rec
         rec.log(self.prefix + "/pass", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
         ang = np.linspace(0, 2 * math.pi, 49)
         circles = [np.column_stack([p.x + probes.radius * np.cos(ang),
@@ -224,6 +225,8 @@ class RerunRecorder:
     def _time(self, fr: Frame) -> None:
         self.rec.set_time("sim_time", duration=fr.t)
         self.rec.set_time("step", sequence=fr.step)
+        if fr.t_flow is not None:       # after the release: seconds since the gate opened
+            self.rec.set_time("flow_time", duration=fr.t_flow)
 
     def frame(self, fr: Frame, colour_band: np.ndarray | None) -> None:
         """One frame: particles, contacts, (velocities), and the new series samples."""
@@ -266,7 +269,9 @@ class RerunRecorder:
             steps = np.rint(tt[ok] / self.world.dt).astype(np.int64)
             self.rec.send_columns(self.prefix + entity,
                                   indexes=[rr.TimeColumn("sim_time", duration=tt[ok]),
-                                           rr.TimeColumn("step", sequence=steps)],
+                                           rr.TimeColumn("step", sequence=steps),
+                                           rr.TimeColumn("flow_time",
+                                                         duration=tt[ok] - self._t_release)],
                                   columns=rr.Scalars.columns(scalars=vv[ok]))
         self._sent[entity] = n
 

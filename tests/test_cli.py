@@ -35,7 +35,7 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--measurements": ["path", "CSV"], "--seeds": ["integer", ">= 1"],
                 "--json": ["flag", "JSON"], "--rows": ["count", "0 = all"],
                 "--effects-module": ["path", "scenario file"], "--hide": ["EFFECT:param=value"],
-                "--noise": ["fraction", "0-1"]}
+                "--noise": ["fraction", "0-1"], "--candidates": ["comma-separated"]}
 
 
 def _flat(text: str) -> str:

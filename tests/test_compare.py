@@ -261,4 +261,5 @@ def test_shipped_studies_load_with_their_measurements():
     assert by_case["gravel2"]["arched"] == 1.0
     assert by_case["gravel1"]["flow_velocity"] == pytest.approx(0.2073)
     assert by_case["gravel0"]["flow_velocity"] == pytest.approx(0.2855)
-    assert [c.name for c in load_study("quick").cases] == ["coarse", "medium", "fine"]
+    assert [c.name for c in load_study("quick").cases] == ["coarse", "medium", "fine", "wide",
+                                                            "silo"]

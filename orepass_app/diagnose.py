@@ -1,0 +1,210 @@
+"""Which physical effect is missing? Calibrate each candidate, rank them by evidence.
+
+For every candidate effect its parameters are fitted within their physical bounds by a
+bracketing search on chi-square (a coarse grid over the bounds, then golden-section refinement
+between the best point's neighbours), all on the same seeds. Candidates are ranked by the
+Bayesian information criterion, BIC = chi^2 + k ln N (k fitted parameters, N measured values;
+Schwarz 1978), which penalises every added parameter; a BIC difference under 2 is "not worth
+more than a bare mention" (Kass & Raftery 1995), so two candidates that close cannot be told
+apart on this study and the verdict says so.
+
+Verdicts: "nothing_missing" (the model without effects agrees within the noise, or no
+candidate earns its parameter), "explained" (the best candidate brings the score into the band
+an agreeing model reaches), "unexplained" (no candidate does: something outside the library
+is missing). A candidate that is a value rather than physics (wall_friction) is reported as
+"nothing is missing, a value is off".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .compare import Comparison, chi2_band
+from .effects import get_effect
+
+GRID_POINTS = 5          # coarse grid per parameter (geometric from the bound when off = lo)
+REFINE_STEPS = 3         # golden-section steps between the best grid point's neighbours
+BIC_INDISTINCT = 2.0     # Kass & Raftery: a difference below 2 is not worth a mention
+GOLDEN = (math.sqrt(5) - 1) / 2
+
+
+def chi2_total(cmp: Comparison) -> float:
+    return float(sum(r.z ** 2 for r in cmp.rows if r.z is not None)) + \
+        1e6 * sum(r.z is None for r in cmp.rows)       # a value the model cannot give at all
+
+
+def bic(cmp: Comparison, k: int) -> float:
+    return chi2_total(cmp) + k * math.log(max(1, len(cmp.rows)))
+
+
+@dataclass
+class Candidate:
+    effect: str
+    kind: str                           # physics | parameter
+    params: dict[str, float]
+    uncertainty: dict[str, float]
+    score: float                        # chi-square per measured value at the fit
+    chi2: float
+    bic: float
+    evidence: float                     # -BIC / 2: a log-evidence; higher is better
+    fixes: list[int]                    # lines of the measurement file failing before, not now
+    leaves: list[int]                   # lines still failing
+    breaks: list[int]                   # lines agreeing before, failing now
+    path: list[dict] = field(default_factory=list)   # every evaluation: params, score
+
+    def to_json_dict(self) -> dict:
+        return asdict(self)
+
+
+def _grid(lo: float, hi: float, off: float, n: int) -> list[float]:
+    """Geometric from the bound away from `off` when off is a bound (effects act over decades:
+    plate friction 0.001 already shows), linear on both sides of an inner `off`."""
+    if off <= lo and lo >= 0:
+        return [hi / 3 ** (n - 1 - i) for i in range(n)]
+    if off >= hi:
+        return [lo + (hi - lo) * i / (n - 1) for i in range(n)]
+    left = list(np.linspace(lo, off, n // 2 + 1)[:-1])
+    right = list(np.linspace(off, hi, n - n // 2 + 1)[1:])
+    return [float(x) for x in left + right]
+
+
+def _uncertainty(us: list[float], chis: list[float], u_best: float, log: bool) -> float:
+    """One sigma from the curvature of chi^2 (delta chi^2 = 1): a least-squares parabola
+    through every evaluation in the bracket (the objective is noisy, DEM being chaotic, so
+    three points would fit the noise), in the search coordinate (log for a geometric grid);
+    nan where chi^2 is flat or not convex there."""
+    if len(set(us)) < 3:
+        return math.nan
+    a, b, _ = np.polyfit(us, chis, 2)
+    if a <= 0:
+        return math.nan
+    sigma_u = 1 / math.sqrt(a)
+    return float(math.exp(u_best) * sigma_u) if log else float(sigma_u)
+
+
+def fit_effect(name: str, evaluate: Callable, start: dict[str, float] | None = None,
+               progress: Callable[[str], None] | None = None) -> tuple[dict, dict, list]:
+    """Bracketing search per parameter (coordinate-wise for several); returns (params,
+    uncertainty, path)."""
+    cls = get_effect(name)
+    params = {k: p.off for k, p in cls.params.items()}
+    params.update(start or {})
+    path: list[dict] = []
+    sigma: dict[str, float] = {}
+
+    def chi(values: dict) -> float:
+        cmp = evaluate({name: values})
+        path.append(dict(params=dict(values), score=cmp.score, chi2=chi2_total(cmp)))
+        if progress:
+            progress(f"{name} {', '.join(f'{k}={v:.4g}' for k, v in values.items())}: "
+                     f"score {cmp.score:.2f}")
+        return chi2_total(cmp)
+
+    for key, p in cls.params.items():
+        xs = _grid(p.lo, p.hi, p.off, GRID_POINTS)
+        trial = {x: chi({**params, key: x}) for x in xs}
+        i = int(np.argmin([trial[x] for x in xs]))
+        a = xs[i - 1] if i > 0 else (p.off if p.off < xs[0] else xs[0])
+        b = xs[i + 1] if i + 1 < len(xs) else xs[i]
+        log = p.off <= p.lo and p.lo >= 0 and a > 0
+        f = (lambda u: math.exp(u)) if log else (lambda u: u)
+        u_a, u_b = (math.log(a), math.log(b)) if log else (a, b)
+        # golden-section between the neighbours, reusing every value already computed
+        lo_u, hi_u = u_a, u_b
+        c, d = u_b - GOLDEN * (u_b - u_a), u_a + GOLDEN * (u_b - u_a)
+
+        def at(u: float) -> float:
+            x = f(u)
+            if x not in trial:
+                trial[x] = chi({**params, key: x})
+            return trial[x]
+
+        for _ in range(REFINE_STEPS):
+            fc, fd = at(c), at(d)
+            if fc < fd:
+                u_b, d = d, c
+                c = u_b - GOLDEN * (u_b - u_a)
+            else:
+                u_a, c = c, d
+                d = u_a + GOLDEN * (u_b - u_a)
+        best = min(trial, key=trial.get)
+        params[key] = float(best)
+        g = (lambda x: math.log(x)) if log else (lambda x: x)
+        near = [(g(x), v) for x, v in trial.items() if x > 0 or not log
+                if lo_u - 1e-12 <= g(x) <= hi_u + 1e-12]
+        sigma[key] = _uncertainty([u for u, _ in near], [v for _, v in near], g(best), log)
+    return params, sigma, path
+
+
+def _lines(cmp: Comparison, agrees: bool) -> set[int]:
+    return {r.line for r in cmp.rows if r.agrees == agrees}
+
+
+def diagnose(evaluate: Callable, candidates: list[str],
+             progress: Callable[[str], None] | None = None) -> dict:
+    """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready)."""
+    base = evaluate({})
+    n = len(base.rows)
+    band = chi2_band(base.n_scored)
+    base_failing = _lines(base, False)
+    out = []
+    agrees = base.score is not None and base.score <= band[1] and not base_failing
+    for name in [] if agrees else candidates:      # nothing to explain: no fitting needed
+        cls = get_effect(name)
+        params, sigma, path = fit_effect(name, evaluate, progress=progress)
+        cmp = evaluate({name: params})
+        failing = _lines(cmp, False)
+        b = bic(cmp, len(params))
+        out.append(Candidate(effect=name, kind="parameter" if cls.is_parameter else "physics",
+                             params=params, uncertainty=sigma, score=cmp.score,
+                             chi2=chi2_total(cmp), bic=b, evidence=-b / 2,
+                             fixes=sorted(base_failing - failing),
+                             leaves=sorted(base_failing & failing),
+                             breaks=sorted(failing - base_failing), path=path))
+    out.sort(key=lambda c: c.bic)
+    baseline = dict(score=base.score, chi2=chi2_total(base), bic=bic(base, 0),
+                    evidence=-bic(base, 0) / 2, values=n, band_99=list(band),
+                    failing=sorted(base_failing))
+    return dict(baseline=baseline, candidates=[c.to_json_dict() for c in out],
+                verdict=verdict(baseline, out, band))
+
+
+def verdict(baseline: dict, ranked: list[Candidate], band: tuple[float, float]) -> dict:
+    within = baseline["score"] is not None and baseline["score"] <= band[1] \
+        and not baseline["failing"]
+    best = ranked[0] if ranked else None
+    if within or best is None or best.bic >= baseline["bic"]:
+        status = "nothing_missing" if within else "unexplained"
+        text = ("The model without added effects agrees with the measurements within their "
+                "noise: nothing is missing." if within else
+                "No candidate improves the fit enough to earn its parameters: what is missing "
+                "is outside the candidates offered.")
+        return dict(status=status, effect=None, params={}, indistinguishable=[], text=text)
+    similar = [c.effect for c in ranked[1:]
+               if c.bic - best.bic < BIC_INDISTINCT and c.score is not None
+               and c.score <= band[1]]
+    values = ", ".join(f"{k} = {v:.4g}" + (f" +- {best.uncertainty[k]:.2g}"
+                                            if math.isfinite(best.uncertainty.get(k, math.nan))
+                                            else "")
+                       for k, v in best.params.items())
+    if best.score is None or best.score > band[1]:
+        return dict(status="unexplained", effect=None, params={}, closest=best.effect,
+                    indistinguishable=[],
+                    text=f"No candidate brings the score into the noise band (best: "
+                         f"{best.effect} with {values}, score {best.score:.2f} against at most "
+                         f"{band[1]:.2f}): something outside the library is missing.")
+    if best.kind == "parameter":
+        text = (f"Nothing is missing, a value is off: {best.effect} with {values} "
+                f"(score {baseline['score']:.2f} -> {best.score:.2f}).")
+    else:
+        text = (f"Missing: {best.effect} with {values} (score {baseline['score']:.2f} -> "
+                f"{best.score:.2f}).")
+    if similar:
+        text += (f" {best.effect} and {', '.join(similar)} cannot be told apart on this "
+                 f"study (BIC within {BIC_INDISTINCT:g}): measure what separates them.")
+    return dict(status="explained", effect=best.effect, params=best.params,
+                kind=best.kind, indistinguishable=similar, text=text)

@@ -1,0 +1,41 @@
+"""One model structure + parameter values -> its comparison with the measurements.
+
+Diagnosis and calibration both ask "how well does the study with these effects fit?" many
+times. Every evaluation runs the same seeds (common random numbers), so two candidates differ
+by their physics, not by their luck, and a value asked for twice is computed once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+from .compare import Comparison, compare
+from .ensemble import run_study
+
+
+def effects_key(effects: dict[str, dict[str, float]]) -> tuple:
+    """A hashable, order-free key: ((name, ((param, value), ...)), ...)."""
+    return tuple(sorted((name, tuple(sorted((k, round(float(v), 12)) for k, v in p.items())))
+                        for name, p in effects.items()))
+
+
+@dataclass
+class Evaluator:
+    study: object
+    measurements: object
+    seeds: int | None = None
+    workers: int | None = None
+    on_run: Callable[[str, int, int], None] | None = None     # (case, done, total)
+    cache: dict = field(default_factory=dict)
+    runs: int = 0
+
+    def __call__(self, effects: dict[str, dict[str, float]]) -> Comparison:
+        key = effects_key(effects)
+        if key not in self.cache:
+            study = self.study.with_effects(key) if key else self.study
+            ensembles = run_study(study, seeds=self.seeds, workers=self.workers,
+                                  on_done=self.on_run)
+            self.runs += sum(len(v) for v in ensembles.values())
+            self.cache[key] = compare(study, self.measurements, ensembles)
+        return self.cache[key]

@@ -1,0 +1,107 @@
+"""`orepass diagnose`: the verdict machinery on data with a known truth.
+
+Fast set: measurements of the plain model -> "nothing_missing" (no fitting needed); a user
+effect (docs/examples/fluid_drag.py) hidden by synth is named first and its value recovered
+within 30% among candidates that cannot mimic it within their physical bounds. The built-in
+effects' recovery on the quick study is the slow set and the confusion-matrix benchmark
+(benchmarks/diagnose_confusion.py): they need many more runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from orepass_app import cli
+from orepass_app.diagnose import _grid, chi2_total, diagnose
+from orepass_app.effects import load_effects_module
+from orepass_app.ensemble import run_study
+from orepass_app.evaluate import Evaluator
+from orepass_app.measurements import load_measurements, write_measurements
+from orepass_app.study import load_study
+from orepass_app.synth import TRUTH_FIRST_SEED, synthesize
+
+REPO = Path(__file__).resolve().parent.parent
+USER_EFFECT = REPO / "docs" / "examples" / "fluid_drag.py"
+STUDY = '[study]\nname = "one"\nseeds = 3\n[[cases]]\nname = "medium"\nscenario = "quick/medium"\n'
+
+
+def _synth(tmp_path, effects=(), seeds=4):
+    path = tmp_path / "study.toml"
+    path.write_text(STUDY)
+    study = load_study(path)
+    truth = dataclasses.replace(study.with_effects(effects) if effects else study,
+                                first_seed=TRUTH_FIRST_SEED)
+    rows = synthesize(study, run_study(truth, seeds=seeds, workers=2))
+    write_measurements(tmp_path / "m.csv", rows)
+    return study, load_measurements(tmp_path / "m.csv", study)
+
+
+def test_grid_spans_the_bounds_geometrically_or_around_an_inner_off():
+    assert _grid(0.0, 0.3, 0.0, 5) == pytest.approx([0.3 / 81, 0.3 / 27, 0.3 / 9, 0.1, 0.3])
+    g = _grid(0.3, 1.5, 1.0, 5)
+    assert g[0] == 0.3 and g[-1] == 1.5 and 1.0 not in g and len(g) == 5
+
+
+def test_plain_model_data_gives_nothing_missing(tmp_path):
+    study, meas = _synth(tmp_path)
+    ev = Evaluator(study, meas, workers=2)
+    result = diagnose(ev, ["cohesion", "plate_friction"])
+    assert result["verdict"]["status"] == "nothing_missing"
+    assert result["verdict"]["effect"] is None and result["candidates"] == []
+    assert ev.runs == 3                         # the baseline only: nothing to explain
+
+
+def test_user_effect_hidden_by_synth_is_named_and_recovered(tmp_path):
+    load_effects_module(USER_EFFECT)
+    study, meas = _synth(tmp_path, effects=(("fluid_drag", (("c", 5.0),)),))
+    ev = Evaluator(study, meas, workers=2)
+    result = diagnose(ev, ["air_drag", "fluid_drag"])
+    v = result["verdict"]
+    assert result["baseline"]["failing"], "the hidden drag must show in the data"
+    assert v["status"] == "explained" and v["effect"] == "fluid_drag", v
+    assert v["params"]["c"] == pytest.approx(5.0, rel=0.3)
+    best, other = result["candidates"]
+    assert best["effect"] == "fluid_drag" and best["bic"] < other["bic"]
+    assert best["fixes"] and not best["leaves"]
+    # calibrated score within 1.5x the noise floor: the true model's own score on these data
+    floor = ev({"fluid_drag": {"c": 5.0}}).score
+    assert best["score"] <= 1.5 * max(floor, 1.0)
+    # air drag within its physical bounds (C_d <= 1.5) cannot explain a strong slow-down
+    assert other["params"]["c_d"] > 0 and other["score"] > result["baseline"]["band_99"][1]
+
+
+def test_diagnose_cli_json_has_the_contract_keys(tmp_path):
+    study, _ = _synth(tmp_path, seeds=3)
+    res = CliRunner().invoke(cli.app, ["diagnose", str(tmp_path / "study.toml"),
+                                       "--measurements", str(tmp_path / "m.csv"),
+                                       "--candidates", "cohesion", "--json", "--out",
+                                       str(tmp_path / "out")])
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert set(data) >= {"baseline", "candidates", "verdict"}
+    assert set(data["verdict"]) >= {"status", "effect", "params"}
+    assert data["verdict"]["status"] in ("explained", "nothing_missing", "unexplained")
+    assert (tmp_path / "out" / "diagnose.json").exists()
+    assert (tmp_path / "out" / "diagnose.rrd").exists()
+
+
+def test_bad_candidate_is_one_line_and_exit_2(tmp_path):
+    _synth(tmp_path, seeds=2)
+    res = CliRunner().invoke(cli.app, ["diagnose", str(tmp_path / "study.toml"),
+                                       "--measurements", str(tmp_path / "m.csv"),
+                                       "--candidates", "magic"])
+    assert res.exit_code == 2 and "--candidates: unknown effect(s) magic" in res.output
+
+
+def test_chi2_total_penalises_a_value_the_model_cannot_give(tmp_path):
+    study, meas = _synth(tmp_path, seeds=2)
+    ev = Evaluator(study, meas, workers=2)
+    cmp = ev({})
+    assert chi2_total(cmp) == pytest.approx(sum(r.z ** 2 for r in cmp.rows))
+    cmp.rows[0].z = None
+    assert chi2_total(cmp) > 1e5
