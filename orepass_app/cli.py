@@ -654,6 +654,121 @@ def print_diagnosis(result: dict) -> None:
     out.print(f"verdict: {v['status']}: {v['text']} ({result['runs']} runs)")
 
 
+def calibrated_study_toml(study, effects: dict, material: dict, measurements: Path | None,
+                          note: str) -> str:
+    """A study file that runs as calibrated: the same cases (absolute paths), the fitted
+    effects and [material] values."""
+    def q(x) -> str:
+        return json.dumps(str(x))
+
+    merged = {name: dict(params) for name, params in study.effects}
+    for name, params in effects.items():
+        merged.setdefault(name, {}).update(params)
+    lines = [f"# {ln}" for ln in note.splitlines()] + ["[study]", f"name = {q(study.name)}",
+             f"description = {q('calibrated: ' + (study.description or study.name))}"]
+    if measurements is not None:
+        lines.append(f"measurements = {q(Path(measurements).resolve())}")
+    lines.append(f"first_seed = {study.first_seed}")
+    for c in study.cases:
+        lines += ["", "[[cases]]", f"name = {q(c.name)}",
+                  f"scenario = {q(Path(c.scenario_path).resolve())}", f"seeds = {c.seeds}"]
+    for name, params in merged.items():
+        lines += ["", "[[effects]]", f"name = {q(name)}"]
+        lines += [f"{k} = {v!r}" for k, v in params.items()]
+    mat = {**dict(study.material), **material}
+    if mat:
+        lines += ["", "[material]"] + [f"{k} = {float(v)!r}" for k, v in mat.items()]
+    return "\n".join(lines) + "\n"
+
+
+@app.command("calibrate")
+def calibrate_cmd(
+    study: str = typer.Argument(..., metavar="STUDY", help="Study .toml file, or a shipped "
+                                "study name (lopes2019, quick)."),
+    effect: Optional[list[str]] = typer.Option(None, "--effect", help="EFFECT[:param=start,"
+                                               "...] whose parameters to fit within their "
+                                               "physical bounds (repeat for several)."),
+    free: Optional[str] = typer.Option(None, "--free", help="Material fields to fit too, "
+                                       "comma-separated (friction_particle, friction_wall, "
+                                       "restitution_particle, restitution_wall)."),
+    measurements: Optional[Path] = typer.Option(None, "--measurements", help="Measurement CSV "
+                                                "(a path; default: the one the study names)."),
+    seeds: Optional[int] = typer.Option(None, "--seeds", min=1, max=10_000, help=SEEDS_HELP),
+    workers: int = typer.Option(0, "--workers", min=0, help=WORKERS_HELP),
+    max_evals: int = typer.Option(30, "--max-evals", min=2, max=10_000, help="Model "
+                                  "evaluations at most (a count >= 2; each runs every case "
+                                  "over its seeds)."),
+    out_dir: Path = typer.Option(Path("runs/calibrate"), "--out", help="Output directory (a "
+                                 "path): calibrated.toml (the study as fitted), "
+                                 "calibrate.json, calibrate.rrd."),
+    effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
+                                                        help=EFFECTS_MODULE_HELP),
+):
+    """Fit effect parameters (and material values) to the measurements; watch the error fall."""
+    from .calibrate import calibrate, effect_params, material_params, split
+    from .calibrate_record import CalibrateRecorder
+    from .effects import parse_effect_spec
+    from .evaluate import Evaluator
+
+    try:
+        load_user_effects(effects_module)
+        study_obj, meas = _load_comparison_inputs(study, measurements)
+        params = []
+        for spec in effect or []:
+            name, starts = parse_effect_spec(spec, "--effect")
+            params += effect_params(name, starts)
+        params += material_params([f.strip() for f in (free or "").split(",") if f.strip()],
+                                  study_obj)
+        if not params:
+            raise InputError("", "--effect", "nothing to fit: give --effect NAME (see "
+                                             "`orepass effects`) or --free FIELD")
+        _prepare_dir(out_dir, "calibrate.json")
+    except InputError as exc:
+        fail(exc)
+    evaluate = Evaluator(study_obj, meas, seeds=seeds, workers=workers or None)
+    recorder = CalibrateRecorder(out_dir / "calibrate.rrd", study_obj, [p.label for p in params])
+    best = [None]
+
+    def on_iteration(k: int, entry: dict, cmp) -> None:
+        recorder.iteration(k, entry, cmp)
+        if best[0] is None or entry["chi2"] < best[0]["chi2"]:
+            best[0] = entry
+        values = ", ".join(f"{lab} = {v:.4g}" for lab, v in entry["values"].items())
+        typer.echo(f"[iteration {k:3d}, {evaluate.runs} runs] {values}: score "
+                   f"{entry['score']:.3f} (best {best[0]['score']:.3f})", err=True)
+
+    try:
+        result = calibrate(evaluate, params, max_evals=max_evals, on_iteration=on_iteration)
+    except KeyboardInterrupt:
+        path = recorder.close("interrupted", complete=False)
+        typer.echo(f"interrupted: the iterations so far are in {path}; nothing else written",
+                   err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    except PhysicsError as exc:
+        recorder.close("failed", complete=False)
+        fail(exc, code=EXIT_PHYSICS)
+    b = result["best"]
+    effects, material = split(params, [b["values"][p.label] for p in params])
+    toml_path = out_dir / "calibrated.toml"
+    note = (f"Calibrated by `orepass calibrate` from {study_obj.source} against "
+            f"{meas.source}:\nscore {result['start']['score']:.3f} -> {b['score']:.3f} in "
+            f"{len(result['history'])} evaluations ({evaluate.runs} runs).")
+    tmp = toml_path.with_name(toml_path.name + ".tmp")
+    tmp.write_text(calibrated_study_toml(study_obj, effects, material, meas.source, note))
+    os.replace(tmp, toml_path)
+    result.update(calibrated_study=str(toml_path), runs=evaluate.runs)
+    write_json_atomic(out_dir / "calibrate.json", result)
+    summary = (f"**score** {result['start']['score']:.3f} -> **{b['score']:.3f}**\n\n"
+               + "\n".join(f"- {lab} = {v:.5g}" for lab, v in b["values"].items())
+               + f"\n\ncalibrated study: `{toml_path}`")
+    rrd = recorder.close(summary)
+    out.print(f"calibrated: " + ", ".join(f"{lab} = {v:.4g}" for lab, v in b["values"].items())
+              + f"; score {result['start']['score']:.3f} -> {b['score']:.3f} "
+                f"({len(result['history'])} evaluations, {evaluate.runs} runs)")
+    typer.echo(f"wrote {toml_path} (run `orepass compare {toml_path}`), "
+               f"{out_dir / 'calibrate.json'}, {rrd}", err=True)
+
+
 def main() -> None:  # pragma: no cover - console entry
     app(prog_name="orepass")
 

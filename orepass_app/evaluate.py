@@ -15,8 +15,9 @@ from .ensemble import run_study
 
 
 def effects_key(effects: dict[str, dict[str, float]]) -> tuple:
-    """A hashable, order-free key: ((name, ((param, value), ...)), ...)."""
-    return tuple(sorted((name, tuple(sorted((k, round(float(v), 12)) for k, v in p.items())))
+    """A hashable, order-free key: ((name, ((param, value), ...)), ...). Values are kept
+    exact: the DEM is chaotic, and a value rounded in its 13th digit gives other runs."""
+    return tuple(sorted((name, tuple(sorted((k, float(v)) for k, v in p.items())))
                         for name, p in effects.items()))
 
 
@@ -30,12 +31,16 @@ class Evaluator:
     cache: dict = field(default_factory=dict)
     runs: int = 0
 
-    def __call__(self, effects: dict[str, dict[str, float]]) -> Comparison:
+    def __call__(self, effects: dict[str, dict[str, float]],
+                 material: dict[str, float] | None = None) -> Comparison:
         key = effects_key(effects)
-        if key not in self.cache:
+        mat = tuple(sorted((k, float(v)) for k, v in (material or {}).items()))
+        if (key, mat) not in self.cache:
             study = self.study.with_effects(key) if key else self.study
+            if mat:
+                study = study.with_material(dict(mat))
             ensembles = run_study(study, seeds=self.seeds, workers=self.workers,
                                   on_done=self.on_run)
             self.runs += sum(len(v) for v in ensembles.values())
-            self.cache[key] = compare(study, self.measurements, ensembles)
-        return self.cache[key]
+            self.cache[(key, mat)] = compare(study, self.measurements, ensembles)
+        return self.cache[(key, mat)]

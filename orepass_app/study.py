@@ -16,6 +16,9 @@ A study is what `orepass compare` (and later `diagnose`, `calibrate`, `synth`) w
     name = "rolling_resistance"
     mu_r = 0.1
 
+    [material]                          # optional: [material] fields for every case
+    friction_wall = 0.5
+
 Paths are resolved against the study file's directory, so a study travels with its files.
 """
 
@@ -60,6 +63,7 @@ class Study:
     cases: tuple[Case, ...]
     first_seed: int = 1
     effects: tuple = ()
+    material: dict = dataclasses.field(default_factory=dict)   # [material] for every case
 
     def case(self, name: str) -> Case:
         for c in self.cases:
@@ -72,6 +76,13 @@ class Study:
         fairly (common random numbers)."""
         n = case.seeds if count is None else count
         return list(range(self.first_seed, self.first_seed + n))
+
+    def with_material(self, material: dict[str, float]) -> "Study":
+        """The same study with [material] fields changed in every case (calibration)."""
+        cases = tuple(dataclasses.replace(c, scenario=c.scenario.with_overrides(
+            material=material)) for c in self.cases)
+        return dataclasses.replace(self, cases=cases,
+                                   material={**dict(self.material), **material})
 
     def with_effects(self, effects: tuple) -> "Study":
         """The same study with `effects` (name, params) added to every case, replacing an
@@ -130,9 +141,9 @@ def load_study(path: str | Path) -> Study:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(source, "file", f"not valid TOML ({exc})") from None
     for key in data:
-        if key not in ("study", "cases", "effects"):
+        if key not in ("study", "cases", "effects", "material"):
             raise InputError(source, key, "unknown section (allowed: [study], [[cases]], "
-                                          "[[effects]])")
+                                          "[[effects]], [material])")
     head = data.get("study", {})
     if not isinstance(head, dict):
         raise InputError(source, "study", "expected a table [study]")
@@ -169,4 +180,10 @@ def load_study(path: str | Path) -> Study:
     study = Study(name=head.get("name", path.parent.name), source=source,
                   description=head.get("description", ""), measurements=meas_path,
                   cases=tuple(cases), first_seed=first_seed)
+    material = data.get("material", {})
+    if material:
+        from .scenario import Material, build_section
+
+        build_section(Material, material, source, "material")     # checks keys and ranges
+        study = study.with_material(dict(material))
     return study.with_effects(effects) if effects else study

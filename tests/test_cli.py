@@ -35,7 +35,9 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--measurements": ["path", "CSV"], "--seeds": ["integer", ">= 1"],
                 "--json": ["flag", "JSON"], "--rows": ["count", "0 = all"],
                 "--effects-module": ["path", "scenario file"], "--hide": ["EFFECT:param=value"],
-                "--noise": ["fraction", "0-1"], "--candidates": ["comma-separated"]}
+                "--noise": ["fraction", "0-1"], "--candidates": ["comma-separated"],
+                "--effect": ["EFFECT", "bounds"], "--free": ["comma-separated", "friction_wall"],
+                "--max-evals": ["count", ">= 2"]}
 
 
 def _flat(text: str) -> str:

@@ -1,0 +1,131 @@
+"""Can diagnose name what was hidden? Hidden effects x strengths x truth seeds on the quick
+study -> the confusion matrix (hidden against diagnosed) and the recovery error.
+
+For each entry: `synth` measurements from the quick study with one effect hidden (truth seeds
+from synth.TRUTH_FIRST_SEED + 1000 x replicate, noise 2%), then `diagnose` with every built-in
+effect as a candidate on the model's own seeds. Entries are appended to the JSON as they
+finish, so an interrupted sweep resumes where it stopped (entries already there are skipped).
+
+    python benchmarks/diagnose_confusion.py                        # the default sweep
+    python benchmarks/diagnose_confusion.py --hidden plate_friction:mu_p=0.01 --replicates 2
+    python benchmarks/diagnose_confusion.py --report                # print the matrix only
+
+A hidden effect that leaves no mark above the noise should come back "nothing_missing": that is
+the right answer for it, and the matrix shows it as such.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from orepass_app.diagnose import diagnose  # noqa: E402
+from orepass_app.effects import available, parse_effect_spec  # noqa: E402
+from orepass_app.ensemble import run_study  # noqa: E402
+from orepass_app.evaluate import Evaluator  # noqa: E402
+from orepass_app.measurements import Measurements  # noqa: E402
+from orepass_app.study import load_study  # noqa: E402
+from orepass_app.synth import TRUTH_FIRST_SEED, synthesize  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results" / "diagnose_confusion.json"
+DEFAULT_HIDDEN = ["none", "plate_friction:mu_p=0.01", "wall_friction:scale=0.6",
+                  "rolling_resistance:mu_r=0.2", "cohesion:gamma=0.15", "air_drag:c_d=1.0"]
+
+
+def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
+              noise: float, workers: int) -> dict:
+    t0 = time.perf_counter()
+    effects = ()
+    if hidden != "none":
+        name, values = parse_effect_spec(hidden, "--hidden")
+        effects = ((name, tuple(sorted(values.items()))),)
+    truth = dataclasses.replace(study.with_effects(effects) if effects else study,
+                                first_seed=TRUTH_FIRST_SEED + 1000 * replicate)
+    rows = synthesize(study, run_study(truth, seeds=truth_seeds, workers=workers),
+                      noise=noise, rng=np.random.default_rng(replicate))
+    meas = Measurements(f"synth({hidden}, replicate {replicate})", tuple(rows))
+    ev = Evaluator(study, meas, seeds=seeds, workers=workers)
+    result = diagnose(ev, sorted(available()),
+                      progress=lambda s: print(f"    {s}", flush=True))
+    v = result["verdict"]
+    entry = dict(hidden=hidden, replicate=replicate, status=v["status"], diagnosed=v["effect"],
+                 params=v["params"], indistinguishable=v.get("indistinguishable", []),
+                 text=v["text"], baseline_score=result["baseline"]["score"],
+                 ranking=[(c["effect"], c["params"], c["score"], c["bic"])
+                          for c in result["candidates"]],
+                 runs=ev.runs, wall_s=time.perf_counter() - t0)
+    if effects:
+        true_name, true_values = effects[0][0], dict(effects[0][1])
+        if v["effect"] == true_name:
+            entry["recovery_error"] = {k: v["params"][k] / x - 1 for k, x in true_values.items()}
+    return entry
+
+
+def report(entries: list[dict]) -> str:
+    hidden = sorted({e["hidden"] for e in entries}, key=lambda h: (h != "none", h))
+    outcomes = ["nothing_missing"] + sorted(available()) + ["unexplained"]
+    short = {o: o.replace("_", " ")[:14] for o in outcomes}
+    lines = ["hidden \\ diagnosed".ljust(32) + "".join(short[o].rjust(16) for o in outcomes)]
+    for h in hidden:
+        row = [e for e in entries if e["hidden"] == h]
+        counts = {o: 0 for o in outcomes}
+        for e in row:
+            counts[e["diagnosed"] if e["status"] == "explained" else e["status"]] += 1
+        lines.append(h.ljust(32) + "".join(str(counts[o]).rjust(16) for o in outcomes))
+    rec = [(e["hidden"], err) for e in entries for err in e.get("recovery_error", {}).values()]
+    lines.append("")
+    for h, err in rec:
+        lines.append(f"recovery error {h}: {100 * err:+.0f}%")
+    amb = [e for e in entries if e.get("indistinguishable")]
+    for e in amb:
+        lines.append(f"{e['hidden']}: {e['diagnosed']} indistinguishable from "
+                     f"{', '.join(e['indistinguishable'])}")
+    wall = sum(e["wall_s"] for e in entries)
+    lines.append(f"{len(entries)} diagnoses, {sum(e['runs'] for e in entries)} runs, "
+                 f"{wall / 60:.0f} min")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--hidden", nargs="*", default=DEFAULT_HIDDEN)
+    ap.add_argument("--replicates", type=int, default=1)
+    ap.add_argument("--seeds", type=int, default=3, help="model seeds per case")
+    ap.add_argument("--truth-seeds", type=int, default=4)
+    ap.add_argument("--noise", type=float, default=0.02)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--report", action="store_true")
+    args = ap.parse_args()
+    entries = json.loads(RESULTS.read_text())["entries"] if RESULTS.exists() else []
+    if not args.report:
+        study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
+        done = {(e["hidden"], e["replicate"]) for e in entries}
+        for rep in range(args.replicates):
+            for hidden in args.hidden:
+                if (hidden, rep) in done:
+                    continue
+                print(f"hidden {hidden}, replicate {rep}", flush=True)
+                entries.append(one_entry(study, hidden, rep, args.seeds, args.truth_seeds,
+                                         args.noise, args.workers))
+                print(f"  -> {entries[-1]['status']} {entries[-1]['diagnosed']} "
+                      f"{entries[-1]['params']} ({entries[-1]['wall_s']:.0f} s)", flush=True)
+                tmp = RESULTS.with_suffix(".json.tmp")
+                tmp.write_text(json.dumps(dict(entries=entries, settings=vars(args)),
+                                          indent=1))
+                os.replace(tmp, RESULTS)
+    print(report(entries))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
