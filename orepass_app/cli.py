@@ -19,6 +19,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from . import __version__
 from .errors import InputError, PhysicsError
 from .scenario import Procedure, load_scenario
 from .shipped import SEED_TABLE2, resolve_scenario, shipped_paths
@@ -552,7 +553,7 @@ def synth_cmd(
         first_seed=TRUTH_FIRST_SEED, seeds={k: len(v) for k, v in ensembles.items()}))
     write_measurements(out_file, rows, header_comment=(
         f"Synthetic measurements for {study_obj.name} by `orepass synth` (orepass "
-        f"{__import__('orepass_app').__version__}).\nEach value: the mean over the truth "
+        f"{__version__}).\nEach value: the mean over the truth "
         f"model's runs (seeds from {TRUTH_FIRST_SEED}); sigma: their standard error and "
         f"{noise:g} relative noise.\nThe truth model is in {truth_path.name}."))
     typer.echo(f"wrote {len(rows)} values to {out_file} (truth: {truth_path})", err=True)
@@ -762,7 +763,7 @@ def calibrate_cmd(
                + "\n".join(f"- {lab} = {v:.5g}" for lab, v in b["values"].items())
                + f"\n\ncalibrated study: `{toml_path}`")
     rrd = recorder.close(summary)
-    out.print(f"calibrated: " + ", ".join(f"{lab} = {v:.4g}" for lab, v in b["values"].items())
+    out.print("calibrated: " + ", ".join(f"{lab} = {v:.4g}" for lab, v in b["values"].items())
               + f"; score {result['start']['score']:.3f} -> {b['score']:.3f} "
                 f"({len(result['history'])} evaluations, {evaluate.runs} runs)")
     typer.echo(f"wrote {toml_path} (run `orepass compare {toml_path}`), "

@@ -196,10 +196,9 @@ def localise(rows: list[Row], heights: dict[str, dict]) -> list[dict]:
             ys = [heights[case][p][0] for p in probes]
             span = (f"probe {probes[0]}" if len(probes) == 1
                     else f"probes {', '.join(map(str, probes))}")
-            where = (f" in {region_name(fr, [v[1] for v in heights[case].values()])} ({span}, "
-                     f"{min(ys):.2f}-{max(ys):.2f} m above the gate)" if len(ys) > 1 else
-                     f" in {region_name(fr, [v[1] for v in heights[case].values()])} ({span}, "
-                     f"{ys[0]:.2f} m above the gate)")
+            span_m = (f"{min(ys):.2f}-{max(ys):.2f}" if len(ys) > 1 else f"{ys[0]:.2f}")
+            region = region_name(fr, [v[1] for v in heights[case].values()])
+            where = f" in {region} ({span}, {span_m} m above the gate)"
         unit = QUANTITIES[quantity].unit
         with_value = [r for r in members if r.model is not None]
         if with_value:

@@ -71,11 +71,9 @@ def _mean_series(results, probe: str) -> tuple[np.ndarray, np.ndarray]:
     v = np.full((len(series), n), np.nan)
     for i, s in enumerate(series):
         v[i, :len(s["speed"])] = np.asarray(s["speed"], float)
-    with np.errstate(all="ignore"):
-        import warnings
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return t, np.nanmean(v, axis=0)
+    counts = np.isfinite(v).sum(axis=0)        # a probe empty in every seed: nan, no warning
+    mean = np.where(counts > 0, np.nansum(v, axis=0) / np.maximum(counts, 1), np.nan)
+    return t, mean
 
 
 def _send(rec, entity: str, t, v) -> None:

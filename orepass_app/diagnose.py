@@ -32,9 +32,14 @@ BIC_INDISTINCT = 2.0     # Kass & Raftery: a difference below 2 is not worth a m
 GOLDEN = (math.sqrt(5) - 1) / 2
 
 
+# A measured value the model cannot give at all (a probe the model has already emptied, a
+# flow velocity where every seed arched) counts as a clear failure, z = 5, not as infinite:
+# one such row must not outweigh all the others in a ranking.
+MISSING_Z = 5.0
+
+
 def chi2_total(cmp: Comparison) -> float:
-    return float(sum(r.z ** 2 for r in cmp.rows if r.z is not None)) + \
-        1e6 * sum(r.z is None for r in cmp.rows)       # a value the model cannot give at all
+    return float(sum(r.z ** 2 if r.z is not None else MISSING_Z ** 2 for r in cmp.rows))
 
 
 def bic(cmp: Comparison, k: int) -> float:

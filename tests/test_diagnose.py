@@ -17,7 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 from orepass_app import cli
-from orepass_app.diagnose import _grid, chi2_total, diagnose
+from orepass_app.diagnose import MISSING_Z, _grid, chi2_total, diagnose
 from orepass_app.effects import load_effects_module
 from orepass_app.ensemble import run_study
 from orepass_app.evaluate import Evaluator
@@ -103,5 +103,7 @@ def test_chi2_total_penalises_a_value_the_model_cannot_give(tmp_path):
     ev = Evaluator(study, meas, workers=2)
     cmp = ev({})
     assert chi2_total(cmp) == pytest.approx(sum(r.z ** 2 for r in cmp.rows))
-    cmp.rows[0].z = None
-    assert chi2_total(cmp) > 1e5
+    before = chi2_total(cmp)
+    z0 = cmp.rows[0].z
+    cmp.rows[0].z = None                       # as if the model had no value there
+    assert chi2_total(cmp) == pytest.approx(before - z0 ** 2 + MISSING_Z ** 2)

@@ -1,0 +1,77 @@
+"""What each built-in effect costs per step, against the same flow without it.
+
+The seed's pass with ~1,000 disks is filled, settled and released once, without effects. For
+each effect, copies of that released state (`_common.simulation_copy`) get the effect attached
+(its `setup`, e.g. plate friction's pivot joints, then `apply` before every step), and the
+copies with and without it step the same number of flow steps, alternately (A B B A), timed
+around `World.step` (pymunk's step plus the effects' bulk numpy work and contact read).
+
+    /work/venv/bin/python benchmarks/effects_cost.py [--n 1000] [--steps 400] [--reps 2]
+
+Output: results/effects_cost.json and a table (ms/step, ratio to no effect).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import (RESULTS, filled_pass_scenario, machine_info, simulation_copy,  # noqa
+                     write_json)
+
+from orepass_app.effects import available  # noqa: E402
+from orepass_app.simulate import Simulation  # noqa: E402
+
+# a moderate value of each effect's first parameter (what the confusion benchmark hides)
+VALUES = {"rolling_resistance": 0.2, "plate_friction": 0.01, "cohesion": 0.15,
+          "air_drag": 1.0}
+
+
+def time_steps(sim, steps: int) -> float:
+    world = sim.world
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        world.step()
+    return (time.perf_counter() - t0) / steps * 1e3
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--steps", type=int, default=400)
+    ap.add_argument("--reps", type=int, default=2)
+    args = ap.parse_args()
+    base = Simulation(filled_pass_scenario(args.n), 1)
+    base.settle()
+    base.trim()
+    base.release()
+    rows = []
+    for name, value in VALUES.items():
+        cls = available()[name]
+        times = {"without": [], "with": []}
+        for _ in range(args.reps):
+            for kind in ("without", "with", "with", "without"):
+                sim = simulation_copy(base)
+                if kind == "with":
+                    effect = cls(**{next(iter(cls.params)): value})
+                    effect.setup(sim.world)
+                    sim.world.effects.append(effect)
+                times[kind].append(time_steps(sim, args.steps))
+        without = sum(times["without"]) / len(times["without"])
+        with_ = sum(times["with"]) / len(times["with"])
+        rows.append(dict(effect=name, value=value, ms_without=without, ms_with=with_,
+                         ratio=with_ / without))
+        print(f"{name:20s} {value:>6g}: {without:.3f} -> {with_:.3f} ms/step "
+              f"(x{with_ / without:.2f})", flush=True)
+    write_json(RESULTS / "effects_cost.json", dict(rows=rows, n_disks=base.n_release,
+                                                    steps=args.steps, reps=args.reps,
+                                                    machine=machine_info()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
