@@ -177,6 +177,16 @@ FLOW_TIME_HELP = (f"Cap on simulated time after the gate opens, in seconds (> 0,
 SEED_HELP = "Random seed, an integer >= 0 (no unit): same scenario + seed = same result."
 
 
+NO_CACHE_HELP = ("Run everything again instead of reusing finished runs from the cache "
+                 "(flag; see `orepass cache info`).")
+
+
+def make_cache(no_cache: bool):
+    from .cache import RunCache
+
+    return None if no_cache else RunCache()
+
+
 SEEDS_HELP = "Runs per case (an integer >= 1; default: the study's count per case)."
 WORKERS_HELP = "Worker processes (a count; 0 = one per core)."
 EFFECTS_MODULE_HELP = ("A Python file of user effects to load (a path; repeat for several): "
@@ -364,7 +374,8 @@ def _load_comparison_inputs(study_arg: str, measurements: Optional[Path]):
     return study, meas
 
 
-def run_ensembles(study, seeds: int | None, workers: int, quiet: bool = False) -> dict:
+def run_ensembles(study, seeds: int | None, workers: int, quiet: bool = False,
+                  cache=None) -> dict:
     """Every case over its seeds through the process pool, one progress bar per case."""
     from .ensemble import run_study
 
@@ -372,7 +383,7 @@ def run_ensembles(study, seeds: int | None, workers: int, quiet: bool = False) -
                   TextColumn("{task.completed}/{task.total} runs"), TimeElapsedColumn(),
                   console=err, disable=quiet) as bar:
         tasks = {c.name: bar.add_task(c.name, total=seeds or c.seeds) for c in study.cases}
-        return run_study(study, seeds=seeds, workers=workers or None,
+        return run_study(study, seeds=seeds, workers=workers or None, cache=cache,
                          on_done=lambda case, done, total: bar.update(tasks[case],
                                                                        completed=done))
 
@@ -426,6 +437,7 @@ def compare_cmd(
                                  "0 = all)."),
     effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
                                                         help=EFFECTS_MODULE_HELP),
+    no_cache: bool = typer.Option(False, "--no-cache", help=NO_CACHE_HELP),
 ):
     """Run every case over seeds and compare with the measurements: where the model fails."""
     from .compare import compare
@@ -440,11 +452,12 @@ def compare_cmd(
     for notice in meas.notices:
         typer.echo(f"notice: {notice}", err=True)
     try:
-        ensembles = run_ensembles(study_obj, seeds, workers)
+        ensembles = run_ensembles(study_obj, seeds, workers, cache=make_cache(no_cache))
     except PhysicsError as exc:
         fail(exc, code=EXIT_PHYSICS)
     except KeyboardInterrupt:
-        typer.echo("interrupted before every run finished: nothing compared", err=True)
+        typer.echo("interrupted before every run finished: nothing compared (the finished "
+                   "runs are cached: run the same command again to go on)", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     cmp = compare(study_obj, meas, ensembles)
     if as_json:
@@ -518,6 +531,7 @@ def synth_cmd(
     workers: int = typer.Option(0, "--workers", min=0, help=WORKERS_HELP),
     effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
                                                         help=EFFECTS_MODULE_HELP),
+    no_cache: bool = typer.Option(False, "--no-cache", help=NO_CACHE_HELP),
 ):
     """Measurements from a truth model with a hidden effect, in the measurement-file format."""
     import dataclasses
@@ -540,7 +554,7 @@ def synth_cmd(
     effects = tuple((name, tuple(sorted(v.items()))) for name, v in hidden)
     truth = dataclasses.replace(study_obj.with_effects(effects), first_seed=TRUTH_FIRST_SEED)
     try:
-        ensembles = run_ensembles(truth, seeds, workers)
+        ensembles = run_ensembles(truth, seeds, workers, cache=make_cache(no_cache))
     except PhysicsError as exc:
         fail(exc, code=EXIT_PHYSICS)
     except KeyboardInterrupt:
@@ -577,6 +591,7 @@ def diagnose_cmd(
                                            "evaluation's score per candidate)."),
     effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
                                                         help=EFFECTS_MODULE_HELP),
+    no_cache: bool = typer.Option(False, "--no-cache", help=NO_CACHE_HELP),
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""
     from .diagnose import diagnose
@@ -598,7 +613,8 @@ def diagnose_cmd(
         fail(exc)
     for notice in meas.notices:
         typer.echo(f"notice: {notice}", err=True)
-    evaluate = Evaluator(study_obj, meas, seeds=seeds, workers=workers or None)
+    evaluate = Evaluator(study_obj, meas, seeds=seeds, workers=workers or None,
+                         run_cache=make_cache(no_cache))
     count = [0]
 
     def progress(text: str) -> None:
@@ -610,7 +626,8 @@ def diagnose_cmd(
     except PhysicsError as exc:
         fail(exc, code=EXIT_PHYSICS)
     except KeyboardInterrupt:
-        typer.echo("interrupted: no verdict (the runs done so far are not kept yet)", err=True)
+        typer.echo("interrupted: no verdict; the finished runs are cached, so the same "
+                   "command started again goes on where this one stopped", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     result["runs"] = evaluate.runs
     if as_json:
@@ -704,6 +721,7 @@ def calibrate_cmd(
                                  "calibrate.json, calibrate.rrd."),
     effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
                                                         help=EFFECTS_MODULE_HELP),
+    no_cache: bool = typer.Option(False, "--no-cache", help=NO_CACHE_HELP),
 ):
     """Fit effect parameters (and material values) to the measurements; watch the error fall."""
     from .calibrate import calibrate, effect_params, material_params, split
@@ -726,7 +744,8 @@ def calibrate_cmd(
         _prepare_dir(out_dir, "calibrate.json")
     except InputError as exc:
         fail(exc)
-    evaluate = Evaluator(study_obj, meas, seeds=seeds, workers=workers or None)
+    evaluate = Evaluator(study_obj, meas, seeds=seeds, workers=workers or None,
+                         run_cache=make_cache(no_cache))
     recorder = CalibrateRecorder(out_dir / "calibrate.rrd", study_obj, [p.label for p in params])
     best = [None]
 
@@ -742,8 +761,9 @@ def calibrate_cmd(
         result = calibrate(evaluate, params, max_evals=max_evals, on_iteration=on_iteration)
     except KeyboardInterrupt:
         path = recorder.close("interrupted", complete=False)
-        typer.echo(f"interrupted: the iterations so far are in {path}; nothing else written",
-                   err=True)
+        typer.echo(f"interrupted: the iterations so far are in {path} (marked partial); the "
+                   f"finished runs are cached, so the same command started again repeats "
+                   f"the same iterations from the cache and goes on", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     except PhysicsError as exc:
         recorder.close("failed", complete=False)
@@ -768,6 +788,30 @@ def calibrate_cmd(
                 f"({len(result['history'])} evaluations, {evaluate.runs} runs)")
     typer.echo(f"wrote {toml_path} (run `orepass compare {toml_path}`), "
                f"{out_dir / 'calibrate.json'}, {rrd}", err=True)
+
+
+cache_app = typer.Typer(help="The cache of finished runs (`$OREPASS_CACHE_DIR`, else "
+                             "~/.cache/orepass).", no_args_is_help=True)
+app.add_typer(cache_app, name="cache")
+
+
+@cache_app.command("info")
+def cache_info_cmd():
+    """Where the cache is, how many runs it holds, how much disk they take."""
+    from .cache import RunCache
+
+    info = RunCache().info()
+    typer.echo(f"{info['directory']}: {info['entries']} runs, {info['bytes'] / 1e6:.1f} MB")
+
+
+@cache_app.command("clear")
+def cache_clear_cmd():
+    """Delete every cached run (they are recomputed when needed)."""
+    from .cache import RunCache
+
+    cache = RunCache()
+    n = cache.clear()
+    typer.echo(f"{cache.dir}: {n} runs deleted")
 
 
 def main() -> None:  # pragma: no cover - console entry

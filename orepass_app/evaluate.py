@@ -28,6 +28,7 @@ class Evaluator:
     seeds: int | None = None
     workers: int | None = None
     on_run: Callable[[str, int, int], None] | None = None     # (case, done, total)
+    run_cache: object = None            # a cache.RunCache: finished runs survive a restart
     cache: dict = field(default_factory=dict)
     runs: int = 0
 
@@ -40,7 +41,7 @@ class Evaluator:
             if mat:
                 study = study.with_material(dict(mat))
             ensembles = run_study(study, seeds=self.seeds, workers=self.workers,
-                                  on_done=self.on_run)
+                                  on_done=self.on_run, cache=self.run_cache)
             self.runs += sum(len(v) for v in ensembles.values())
             self.cache[(key, mat)] = compare(study, self.measurements, ensembles)
         return self.cache[(key, mat)]

@@ -38,29 +38,46 @@ def default_workers() -> int:
 
 
 def run_jobs(jobs: Sequence[Job], workers: int | None = None,
-             on_done: Callable[[int, RunResult], None] | None = None) -> list[RunResult]:
+             on_done: Callable[[int, RunResult], None] | None = None,
+             cache=None) -> list[RunResult]:
     """Run every job; `workers=1` runs in this process. Results come back in job order;
-    `on_done(index, result)` is called as each job finishes (progress bars)."""
+    `on_done(index, result)` is called as each job finishes (progress bars), cached ones
+    first. With a `cache` (cache.RunCache), finished runs are looked up before and stored as
+    soon as they finish, so an interrupted ensemble keeps what it did."""
+    from .cache import job_key
+
     workers = default_workers() if workers is None else workers
-    if workers <= 1 or len(jobs) <= 1:
-        out = []
-        for i, job in enumerate(jobs):
-            out.append(_run_job(job))
+    results: list[RunResult | None] = [None] * len(jobs)
+    keys = [job_key(j.scenario, j.seed, j.flow_time) for j in jobs] if cache else []
+    todo = []
+    for i, job in enumerate(jobs):
+        hit = cache.get(keys[i]) if cache else None
+        if hit is not None:
+            results[i] = hit
             if on_done:
-                on_done(i, out[-1])
-        return out
+                on_done(i, hit)
+        else:
+            todo.append(i)
+
+    def finished(i: int, result: RunResult) -> None:
+        results[i] = result
+        if cache:
+            cache.put(keys[i], result)
+        if on_done:
+            on_done(i, result)
+
+    if workers <= 1 or len(todo) <= 1:
+        for i in todo:
+            finished(i, _run_job(jobs[i]))
+        return results
     from .effects.base import LOADED_MODULES
 
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), initializer=_load_user_effects,
+    with ProcessPoolExecutor(max_workers=min(workers, len(todo)), initializer=_load_user_effects,
                              initargs=(tuple(LOADED_MODULES),)) as pool:
-        futures = {pool.submit(_run_job, job): i for i, job in enumerate(jobs)}
-        results: list[RunResult | None] = [None] * len(jobs)
+        futures = {pool.submit(_run_job, jobs[i]): i for i in todo}
         try:
             for fut in as_completed(futures):
-                i = futures[fut]
-                results[i] = fut.result()
-                if on_done:
-                    on_done(i, results[i])
+                finished(futures[fut], fut.result())
         except BaseException:
             for fut in futures:
                 fut.cancel()

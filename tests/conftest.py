@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 TINY = REPO / "scenarios" / "test" / "tiny.toml"
+
+# The run cache (orepass_app/cache.py): one fresh directory per test session, never the user's
+# ~/.cache/orepass, so no test reuses a run from another session. Set before any test (and
+# any subprocess it starts) reads it.
+os.environ["OREPASS_CACHE_DIR"] = tempfile.mkdtemp(prefix="orepass-test-cache-")
 
 
 @pytest.fixture

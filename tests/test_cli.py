@@ -37,7 +37,7 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--effects-module": ["path", "scenario file"], "--hide": ["EFFECT:param=value"],
                 "--noise": ["fraction", "0-1"], "--candidates": ["comma-separated"],
                 "--effect": ["EFFECT", "bounds"], "--free": ["comma-separated", "friction_wall"],
-                "--max-evals": ["count", ">= 2"]}
+                "--max-evals": ["count", ">= 2"], "--no-cache": ["flag", "cache"]}
 
 
 def _flat(text: str) -> str:

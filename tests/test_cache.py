@@ -1,0 +1,84 @@
+"""The run cache: a second run of a study simulates nothing; a damaged entry is recomputed;
+any change to what determines a run misses; the CLI manages it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from typer.testing import CliRunner
+
+from orepass_app import cli
+from orepass_app.cache import RunCache, job_key
+from orepass_app.ensemble import run_study
+from orepass_app.scenario import load_scenario
+from orepass_app.study import load_study
+
+STUDY = '[study]\nname = "c"\nseeds = 2\n[[cases]]\nname = "coarse"\nscenario = "quick/coarse"\n'
+
+
+def _study(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_text(STUDY)
+    return load_study(path)
+
+
+def _strip(results):
+    out = []
+    for r in results:
+        d = r.to_json_dict()
+        d.pop("wall_time")
+        out.append(d)
+    return out
+
+
+def test_second_run_simulates_nothing_and_gives_the_same_results(tmp_path):
+    study = _study(tmp_path)
+    cache = RunCache(tmp_path / "cache")
+    first = run_study(study, workers=2, cache=cache)
+    assert (cache.hits, cache.misses) == (0, 2) and len(cache.entries()) == 2
+    again = RunCache(tmp_path / "cache")
+    done = []
+    second = run_study(study, workers=2, cache=again, on_done=lambda *a: done.append(a))
+    assert (again.hits, again.misses) == (2, 0) and len(done) == 2
+    assert _strip(first["coarse"]) == _strip(second["coarse"])
+    assert [r.wall_time for r in first["coarse"]] == [r.wall_time for r in second["coarse"]]
+
+
+def test_truncated_or_altered_entry_is_detected_and_recomputed(tmp_path):
+    study = _study(tmp_path)
+    cache = RunCache(tmp_path / "cache")
+    first = run_study(study, workers=1, cache=cache)
+    a, b = cache.entries()
+    a.write_bytes(a.read_bytes()[:200])                     # truncated
+    data = bytearray(b.read_bytes())
+    data[-10] ^= 0xFF                                       # one byte altered
+    b.write_bytes(bytes(data))
+    again = RunCache(tmp_path / "cache")
+    second = run_study(study, workers=1, cache=again)
+    assert again.rejected == 2 and again.hits == 0 and again.misses == 2
+    assert _strip(first["coarse"]) == _strip(second["coarse"])
+    assert RunCache(tmp_path / "cache").get(job_key(study.cases[0].scenario, 1, None))
+
+
+def test_any_change_misses_the_cache(tmp_path):
+    sc = load_scenario("scenarios/quick/coarse.toml")
+    base = job_key(sc, 1, None)
+    variants = [job_key(sc, 2, None), job_key(sc, 1, 0.5),
+                job_key(sc.with_overrides(material={"friction_wall": 0.69}), 1, None),
+                job_key(sc.with_overrides(solver={"iterations": 21}), 1, None),
+                job_key(dataclasses.replace(sc, effects=(("cohesion", (("gamma", 0.1),)),)),
+                        1, None),
+                job_key(dataclasses.replace(sc, effects=(("cohesion", (("gamma", 0.1000001),)),)),
+                        1, None)]
+    assert len({base, *variants}) == 1 + len(variants)
+    assert job_key(dataclasses.replace(sc, source="/elsewhere/coarse.toml"), 1, None) == base
+
+
+def test_cache_info_and_clear(tmp_path, monkeypatch):
+    monkeypatch.setenv("OREPASS_CACHE_DIR", str(tmp_path / "c"))
+    run_study(_study(tmp_path), workers=1, cache=RunCache())
+    res = CliRunner().invoke(cli.app, ["cache", "info"])
+    assert res.exit_code == 0 and "2 runs" in res.output and str(tmp_path / "c") in res.output
+    res = CliRunner().invoke(cli.app, ["cache", "clear"])
+    assert res.exit_code == 0 and "2 runs deleted" in res.output
+    assert RunCache().entries() == []
