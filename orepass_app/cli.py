@@ -181,6 +181,23 @@ NO_CACHE_HELP = ("Run everything again instead of reusing finished runs from the
                  "(flag; see `orepass cache info`).")
 
 
+EXECUTOR_HELP = ("Where the runs go: local (a process pool on this machine, --workers) or "
+                 "dask (an existing Dask distributed cluster at --address).")
+ADDRESS_HELP = "The Dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor dask)."
+EXECUTORS = ("local", "dask")
+
+
+def check_executor(executor: str, address: str | None) -> None:
+    if executor not in EXECUTORS:
+        raise InputError("", "--executor", f"'{executor}' is not one of "
+                                           f"{', '.join(EXECUTORS)}")
+    if executor == "dask" and not address:
+        raise InputError("", "--address", "missing: --executor dask needs the scheduler's "
+                                          "address, e.g. tcp://127.0.0.1:8786")
+    if executor == "local" and address:
+        raise InputError("", "--address", "only with --executor dask")
+
+
 def make_cache(no_cache: bool):
     from .cache import RunCache
 
@@ -375,7 +392,7 @@ def _load_comparison_inputs(study_arg: str, measurements: Optional[Path]):
 
 
 def run_ensembles(study, seeds: int | None, workers: int, quiet: bool = False,
-                  cache=None) -> dict:
+                  cache=None, executor: str = "local", address: str | None = None) -> dict:
     """Every case over its seeds through the process pool, one progress bar per case."""
     from .ensemble import run_study
 
@@ -384,6 +401,7 @@ def run_ensembles(study, seeds: int | None, workers: int, quiet: bool = False,
                   console=err, disable=quiet) as bar:
         tasks = {c.name: bar.add_task(c.name, total=seeds or c.seeds) for c in study.cases}
         return run_study(study, seeds=seeds, workers=workers or None, cache=cache,
+                         executor=executor, address=address,
                          on_done=lambda case, done, total: bar.update(tasks[case],
                                                                        completed=done))
 
@@ -438,11 +456,14 @@ def compare_cmd(
     effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
                                                         help=EFFECTS_MODULE_HELP),
     no_cache: bool = typer.Option(False, "--no-cache", help=NO_CACHE_HELP),
+    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
+    address: Optional[str] = typer.Option(None, "--address", help=ADDRESS_HELP),
 ):
     """Run every case over seeds and compare with the measurements: where the model fails."""
     from .compare import compare
 
     try:
+        check_executor(executor, address)
         load_user_effects(effects_module)
         study_obj, meas = _load_comparison_inputs(study, measurements)
         if out_dir is not None:
@@ -452,7 +473,10 @@ def compare_cmd(
     for notice in meas.notices:
         typer.echo(f"notice: {notice}", err=True)
     try:
-        ensembles = run_ensembles(study_obj, seeds, workers, cache=make_cache(no_cache))
+        ensembles = run_ensembles(study_obj, seeds, workers, cache=make_cache(no_cache),
+                                  executor=executor, address=address)
+    except InputError as exc:           # e.g. a Dask scheduler that cannot be reached
+        fail(exc)
     except PhysicsError as exc:
         fail(exc, code=EXIT_PHYSICS)
     except KeyboardInterrupt:
@@ -532,6 +556,8 @@ def synth_cmd(
     effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
                                                         help=EFFECTS_MODULE_HELP),
     no_cache: bool = typer.Option(False, "--no-cache", help=NO_CACHE_HELP),
+    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
+    address: Optional[str] = typer.Option(None, "--address", help=ADDRESS_HELP),
 ):
     """Measurements from a truth model with a hidden effect, in the measurement-file format."""
     import dataclasses
@@ -544,6 +570,7 @@ def synth_cmd(
     from .synth import TRUTH_FIRST_SEED, synthesize
 
     try:
+        check_executor(executor, address)
         load_user_effects(effects_module)
         study_obj = load_study(study)
         hidden = [parse_effect_spec(h, "--hide") for h in hide or []]
@@ -554,7 +581,10 @@ def synth_cmd(
     effects = tuple((name, tuple(sorted(v.items()))) for name, v in hidden)
     truth = dataclasses.replace(study_obj.with_effects(effects), first_seed=TRUTH_FIRST_SEED)
     try:
-        ensembles = run_ensembles(truth, seeds, workers, cache=make_cache(no_cache))
+        ensembles = run_ensembles(truth, seeds, workers, cache=make_cache(no_cache),
+                                  executor=executor, address=address)
+    except InputError as exc:           # e.g. a Dask scheduler that cannot be reached
+        fail(exc)
     except PhysicsError as exc:
         fail(exc, code=EXIT_PHYSICS)
     except KeyboardInterrupt:
@@ -592,6 +622,8 @@ def diagnose_cmd(
     effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
                                                         help=EFFECTS_MODULE_HELP),
     no_cache: bool = typer.Option(False, "--no-cache", help=NO_CACHE_HELP),
+    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
+    address: Optional[str] = typer.Option(None, "--address", help=ADDRESS_HELP),
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""
     from .diagnose import diagnose
@@ -599,6 +631,7 @@ def diagnose_cmd(
     from .evaluate import Evaluator
 
     try:
+        check_executor(executor, address)
         load_user_effects(effects_module)
         study_obj, meas = _load_comparison_inputs(study, measurements)
         names = ([c.strip() for c in candidates.split(",") if c.strip()] if candidates
@@ -614,7 +647,8 @@ def diagnose_cmd(
     for notice in meas.notices:
         typer.echo(f"notice: {notice}", err=True)
     evaluate = Evaluator(study_obj, meas, seeds=seeds, workers=workers or None,
-                         run_cache=make_cache(no_cache))
+                         run_cache=make_cache(no_cache), executor=executor,
+                         address=address)
     count = [0]
 
     def progress(text: str) -> None:
@@ -623,6 +657,8 @@ def diagnose_cmd(
 
     try:
         result = diagnose(evaluate, names, progress=progress)
+    except InputError as exc:           # e.g. a Dask scheduler that cannot be reached
+        fail(exc)
     except PhysicsError as exc:
         fail(exc, code=EXIT_PHYSICS)
     except KeyboardInterrupt:
@@ -722,6 +758,8 @@ def calibrate_cmd(
     effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
                                                         help=EFFECTS_MODULE_HELP),
     no_cache: bool = typer.Option(False, "--no-cache", help=NO_CACHE_HELP),
+    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
+    address: Optional[str] = typer.Option(None, "--address", help=ADDRESS_HELP),
 ):
     """Fit effect parameters (and material values) to the measurements; watch the error fall."""
     from .calibrate import calibrate, effect_params, material_params, split
@@ -730,6 +768,7 @@ def calibrate_cmd(
     from .evaluate import Evaluator
 
     try:
+        check_executor(executor, address)
         load_user_effects(effects_module)
         study_obj, meas = _load_comparison_inputs(study, measurements)
         params = []
@@ -745,7 +784,8 @@ def calibrate_cmd(
     except InputError as exc:
         fail(exc)
     evaluate = Evaluator(study_obj, meas, seeds=seeds, workers=workers or None,
-                         run_cache=make_cache(no_cache))
+                         run_cache=make_cache(no_cache), executor=executor,
+                         address=address)
     recorder = CalibrateRecorder(out_dir / "calibrate.rrd", study_obj, [p.label for p in params])
     best = [None]
 
@@ -765,6 +805,9 @@ def calibrate_cmd(
                    f"finished runs are cached, so the same command started again repeats "
                    f"the same iterations from the cache and goes on", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
+    except InputError as exc:
+        recorder.close("failed", complete=False)
+        fail(exc)
     except PhysicsError as exc:
         recorder.close("failed", complete=False)
         fail(exc, code=EXIT_PHYSICS)

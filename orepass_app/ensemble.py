@@ -13,7 +13,8 @@ from .runner import Job, run_jobs
 
 def run_study(study, *, seeds: int | None = None, workers: int | None = None,
               on_done: Callable[[str, int, int], None] | None = None,
-              cache=None) -> dict[str, list]:
+              cache=None, executor: str = "local",
+              address: str | None = None) -> dict[str, list]:
     """{case name: [RunResult per seed]}; `seeds` overrides every case's count.
 
     `on_done(case, done, total)` is called as each run finishes (one progress bar per case).
@@ -31,7 +32,8 @@ def run_study(study, *, seeds: int | None = None, workers: int | None = None,
         if on_done:
             on_done(owner[i], done[owner[i]], totals[owner[i]])
 
-    results = run_jobs(jobs, workers=workers, on_done=progress, cache=cache)
+    results = run_jobs(jobs, workers=workers, on_done=progress, cache=cache,
+                       executor=executor, address=address)
     out: dict[str, list] = {c.name: [] for c in study.cases}
     for name, r in zip(owner, results):
         out[name].append(r)

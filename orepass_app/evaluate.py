@@ -29,6 +29,8 @@ class Evaluator:
     workers: int | None = None
     on_run: Callable[[str, int, int], None] | None = None     # (case, done, total)
     run_cache: object = None            # a cache.RunCache: finished runs survive a restart
+    executor: str = "local"             # or "dask" with `address`
+    address: str | None = None
     cache: dict = field(default_factory=dict)
     runs: int = 0
 
@@ -41,7 +43,8 @@ class Evaluator:
             if mat:
                 study = study.with_material(dict(mat))
             ensembles = run_study(study, seeds=self.seeds, workers=self.workers,
-                                  on_done=self.on_run, cache=self.run_cache)
+                                  on_done=self.on_run, cache=self.run_cache,
+                                  executor=self.executor, address=self.address)
             self.runs += sum(len(v) for v in ensembles.values())
             self.cache[(key, mat)] = compare(study, self.measurements, ensembles)
         return self.cache[(key, mat)]

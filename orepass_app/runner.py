@@ -37,13 +37,59 @@ def default_workers() -> int:
     return max(1, os.cpu_count() or 1)
 
 
+def _run_job_with_effects(job: Job, modules: tuple[str, ...]) -> RunResult:
+    """A job on a Dask worker: register the user effect files first (same paths there)."""
+    _load_user_effects(modules)
+    return _run_job(job)
+
+
+def dask_client(address: str):
+    """A client of an existing Dask distributed scheduler, or an InputError naming it."""
+    from .errors import InputError
+
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError("", "--executor", "dask needs the `distributed` package: pip install "
+                                           "-e '.[dask]'") from None
+    try:
+        return Client(address, timeout="10s")     # the default client while it lives
+    except (OSError, TimeoutError) as exc:
+        raise InputError("", "--address", f"cannot reach a Dask scheduler at {address} "
+                                          f"({type(exc).__name__}: {exc})") from None
+
+
+def _run_on_dask(jobs: Sequence[Job], todo: list[int], address: str, finished) -> None:
+    """Submit to the cluster; a task whose worker dies is rescheduled by Dask on another one
+    (and `retries` covers a worker lost while reporting), each result is taken once."""
+    from distributed import as_completed as dask_completed
+
+    from .effects.base import LOADED_MODULES
+
+    client = dask_client(address)
+    try:
+        futures = {client.submit(_run_job_with_effects, jobs[i], tuple(LOADED_MODULES),
+                                 pure=False, retries=2): i for i in todo}
+        try:
+            for fut in dask_completed(list(futures)):
+                finished(futures[fut], fut.result())
+        except BaseException:
+            client.cancel(list(futures))
+            raise
+    finally:
+        client.close()
+
+
 def run_jobs(jobs: Sequence[Job], workers: int | None = None,
              on_done: Callable[[int, RunResult], None] | None = None,
-             cache=None) -> list[RunResult]:
+             cache=None, executor: str = "local",
+             address: str | None = None) -> list[RunResult]:
     """Run every job; `workers=1` runs in this process. Results come back in job order;
     `on_done(index, result)` is called as each job finishes (progress bars), cached ones
     first. With a `cache` (cache.RunCache), finished runs are looked up before and stored as
-    soon as they finish, so an interrupted ensemble keeps what it did."""
+    soon as they finish, so an interrupted ensemble keeps what it did. `executor="dask"` runs
+    them on the Dask distributed cluster at `address` instead of local processes: the same
+    results, since a run depends only on its scenario and seed."""
     from .cache import job_key
 
     workers = default_workers() if workers is None else workers
@@ -66,6 +112,9 @@ def run_jobs(jobs: Sequence[Job], workers: int | None = None,
         if on_done:
             on_done(i, result)
 
+    if executor == "dask" and todo:
+        _run_on_dask(jobs, todo, address, finished)
+        return results
     if workers <= 1 or len(todo) <= 1:
         for i in todo:
             finished(i, _run_job(jobs[i]))

@@ -37,7 +37,8 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--effects-module": ["path", "scenario file"], "--hide": ["EFFECT:param=value"],
                 "--noise": ["fraction", "0-1"], "--candidates": ["comma-separated"],
                 "--effect": ["EFFECT", "bounds"], "--free": ["comma-separated", "friction_wall"],
-                "--max-evals": ["count", ">= 2"], "--no-cache": ["flag", "cache"]}
+                "--max-evals": ["count", ">= 2"], "--no-cache": ["flag", "cache"],
+                "--executor": ["local", "dask"], "--address": ["tcp://", "scheduler"]}
 
 
 def _flat(text: str) -> str:

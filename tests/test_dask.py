@@ -1,0 +1,135 @@
+"""A real Dask cluster: a scheduler and two workers as separate processes on 127.0.0.1.
+
+The ensemble it runs equals the local pool's, run for run; a worker killed in the middle of
+an ensemble costs nothing (Dask reschedules its task elsewhere) and no run comes back twice.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+pytest.importorskip("distributed")
+
+from orepass_app import cli  # noqa: E402
+from orepass_app.ensemble import run_study  # noqa: E402
+from orepass_app.study import load_study  # noqa: E402
+
+STUDY = '[study]\nname = "d"\nseeds = 3\n[[cases]]\nname = "coarse"\nscenario = "quick/coarse"\n'
+
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Cluster:
+    def __init__(self, workers: int = 2):
+        self.port = _free_port()
+        self.address = f"tcp://127.0.0.1:{self.port}"
+        env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
+        quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+        self.scheduler = subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+             "--port", str(self.port), "--dashboard-address", ":0"], **quiet)
+        self._wait_port()
+        self.workers = [subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", self.address, "--nworkers",
+             "1", "--nthreads", "1", "--dashboard-address", ":0", "--no-nanny"], **quiet)
+            for _ in range(workers)]
+        self._wait_workers(workers)
+
+    def _wait_port(self, timeout: float = 30.0) -> None:
+        t0 = time.time()
+        while time.time() - t0 < timeout:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", self.port)) == 0:
+                    return
+            time.sleep(0.2)
+        raise RuntimeError("scheduler did not start")
+
+    def _wait_workers(self, n: int, timeout: float = 60.0) -> None:
+        from distributed import Client
+
+        with Client(self.address, timeout="20s") as c:
+            c.wait_for_workers(n, timeout=timeout)
+
+    def close(self) -> None:
+        for p in self.workers + [self.scheduler]:
+            if p.poll() is None:
+                p.terminate()
+        for p in self.workers + [self.scheduler]:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+@pytest.fixture
+def cluster():
+    c = Cluster(2)
+    yield c
+    c.close()
+
+
+def _study(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_text(STUDY)
+    return load_study(path)
+
+
+def _strip(results):
+    out = []
+    for r in results:
+        d = r.to_json_dict()
+        d.pop("wall_time")
+        out.append(d)
+    return out
+
+
+def test_dask_cluster_gives_the_local_pool_results(tmp_path, cluster):
+    study = _study(tmp_path)
+    local = run_study(study, workers=2)
+    remote = run_study(study, executor="dask", address=cluster.address)
+    assert _strip(local["coarse"]) == _strip(remote["coarse"])
+
+
+def test_a_worker_killed_mid_ensemble_costs_no_run(tmp_path, cluster):
+    study = _study(tmp_path)
+    seen = []
+    killed = []
+
+    def on_done(case, done, total):
+        seen.append(done)
+        if not killed:                       # after the first result, kill one worker
+            os.kill(cluster.workers[0].pid, signal.SIGKILL)
+            killed.append(True)
+
+    out = run_study(study, seeds=6, executor="dask", address=cluster.address, on_done=on_done)
+    assert killed and seen == [1, 2, 3, 4, 5, 6]           # every run once, none twice
+    assert [r.seed for r in out["coarse"]] == [1, 2, 3, 4, 5, 6]
+    assert all(r.complete for r in out["coarse"])
+    again = run_study(study, seeds=6, workers=2)
+    assert _strip(out["coarse"]) == _strip(again["coarse"])
+
+
+def test_unreachable_scheduler_is_one_line_and_exit_2(tmp_path):
+    study = tmp_path / "study.toml"
+    study.write_text(STUDY)
+    res = CliRunner().invoke(cli.app, ["synth", str(study), "--out", str(tmp_path / "m.csv"),
+                                       "--executor", "dask", "--address",
+                                       f"tcp://127.0.0.1:{_free_port()}", "--no-cache"])
+    assert res.exit_code == 2 and "cannot reach a Dask scheduler" in res.output, res.output
+    res = CliRunner().invoke(cli.app, ["synth", str(study), "--out", str(tmp_path / "m.csv"),
+                                       "--executor", "dask"])
+    assert res.exit_code == 2 and "--address: missing" in res.output
