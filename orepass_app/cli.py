@@ -391,19 +391,28 @@ def _load_comparison_inputs(study_arg: str, measurements: Optional[Path]):
     return study, meas
 
 
+def report_failures(failures: list) -> None:
+    for f in failures:
+        echo_error(f"run failed and left out: {f.scenario} seed {f.seed}: {f.error}")
+
+
 def run_ensembles(study, seeds: int | None, workers: int, quiet: bool = False,
                   cache=None, executor: str = "local", address: str | None = None) -> dict:
-    """Every case over its seeds through the process pool, one progress bar per case."""
+    """Every case over its seeds through the process pool, one progress bar per case; runs
+    that fail for a physics reason are reported and left out."""
     from .ensemble import run_study
 
+    failures: list = []
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total} runs"), TimeElapsedColumn(),
                   console=err, disable=quiet) as bar:
         tasks = {c.name: bar.add_task(c.name, total=seeds or c.seeds) for c in study.cases}
-        return run_study(study, seeds=seeds, workers=workers or None, cache=cache,
-                         executor=executor, address=address,
-                         on_done=lambda case, done, total: bar.update(tasks[case],
-                                                                       completed=done))
+        out = run_study(study, seeds=seeds, workers=workers or None, cache=cache,
+                        executor=executor, address=address, failures=failures,
+                        on_done=lambda case, done, total: bar.update(tasks[case],
+                                                                      completed=done))
+    report_failures(failures)
+    return out
 
 
 def print_comparison(cmp, max_rows: int) -> None:
@@ -666,6 +675,9 @@ def diagnose_cmd(
                    "command started again goes on where this one stopped", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     result["runs"] = evaluate.runs
+    result["failed_runs"] = [dict(scenario=f.scenario, seed=f.seed, error=f.error)
+                             for f in evaluate.failures]
+    report_failures(evaluate.failures)
     if as_json:
         typer.echo(json.dumps(_json_safe(result), indent=2))
     else:
@@ -811,6 +823,7 @@ def calibrate_cmd(
     except PhysicsError as exc:
         recorder.close("failed", complete=False)
         fail(exc, code=EXIT_PHYSICS)
+    report_failures(evaluate.failures)
     b = result["best"]
     effects, material = split(params, [b["values"][p.label] for p in params])
     toml_path = out_dir / "calibrated.toml"
@@ -820,7 +833,8 @@ def calibrate_cmd(
     tmp = toml_path.with_name(toml_path.name + ".tmp")
     tmp.write_text(calibrated_study_toml(study_obj, effects, material, meas.source, note))
     os.replace(tmp, toml_path)
-    result.update(calibrated_study=str(toml_path), runs=evaluate.runs)
+    result.update(calibrated_study=str(toml_path), runs=evaluate.runs,
+                  cache_hits=evaluate.run_cache.hits if evaluate.run_cache else 0)
     write_json_atomic(out_dir / "calibrate.json", result)
     summary = (f"**score** {result['start']['score']:.3f} -> **{b['score']:.3f}**\n\n"
                + "\n".join(f"- {lab} = {v:.5g}" for lab, v in b["values"].items())

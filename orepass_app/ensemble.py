@@ -8,16 +8,20 @@ from __future__ import annotations
 
 from typing import Callable
 
-from .runner import Job, run_jobs
+from .errors import PhysicsError
+from .runner import FailedRun, Job, run_jobs
 
 
 def run_study(study, *, seeds: int | None = None, workers: int | None = None,
               on_done: Callable[[str, int, int], None] | None = None,
-              cache=None, executor: str = "local",
-              address: str | None = None) -> dict[str, list]:
+              cache=None, executor: str = "local", address: str | None = None,
+              failures: list | None = None) -> dict[str, list]:
     """{case name: [RunResult per seed]}; `seeds` overrides every case's count.
 
     `on_done(case, done, total)` is called as each run finishes (one progress bar per case).
+    A run that fails for a physics reason (runner.FailedRun: scenario, seed, message) is left
+    out of its case and appended to `failures`; the rest of the study goes on. A case left
+    with no run at all is a PhysicsError naming every failed seed.
     """
     jobs, owner = [], []
     for case in study.cases:
@@ -35,6 +39,13 @@ def run_study(study, *, seeds: int | None = None, workers: int | None = None,
     results = run_jobs(jobs, workers=workers, on_done=progress, cache=cache,
                        executor=executor, address=address)
     out: dict[str, list] = {c.name: [] for c in study.cases}
+    failed: dict[str, list] = {c.name: [] for c in study.cases}
     for name, r in zip(owner, results):
-        out[name].append(r)
+        (failed if isinstance(r, FailedRun) else out)[name].append(r)
+    if failures is not None:
+        failures.extend(r for v in failed.values() for r in v)
+    for name, runs in out.items():
+        if not runs:
+            raise PhysicsError(f"case {name}: every run failed: "
+                               + "; ".join(f"seed {f.seed}: {f.error}" for f in failed[name]))
     return out

@@ -32,6 +32,7 @@ class Evaluator:
     executor: str = "local"             # or "dask" with `address`
     address: str | None = None
     cache: dict = field(default_factory=dict)
+    failures: list = field(default_factory=list)   # runner.FailedRun of every evaluation
     runs: int = 0
 
     def __call__(self, effects: dict[str, dict[str, float]],
@@ -44,7 +45,8 @@ class Evaluator:
                 study = study.with_material(dict(mat))
             ensembles = run_study(study, seeds=self.seeds, workers=self.workers,
                                   on_done=self.on_run, cache=self.run_cache,
-                                  executor=self.executor, address=self.address)
+                                  executor=self.executor, address=self.address,
+                                  failures=self.failures)
             self.runs += sum(len(v) for v in ensembles.values())
             self.cache[(key, mat)] = compare(study, self.measurements, ensembles)
         return self.cache[(key, mat)]

@@ -29,8 +29,24 @@ def _load_user_effects(paths: tuple[str, ...]) -> None:
         load_effects_module(path)
 
 
-def _run_job(job: Job) -> RunResult:
-    return run(job.scenario, job.seed, flow_time=job.flow_time)
+@dataclass(frozen=True)
+class FailedRun:
+    """A run that left the valid range (tunnelling, blow-up): reported, never averaged."""
+
+    scenario: str
+    seed: int
+    error: str
+    complete: bool = False
+
+
+def _run_job(job: Job) -> RunResult | FailedRun:
+    """One run; a PhysicsError becomes a FailedRun, so the rest of the study goes on."""
+    from .errors import PhysicsError
+
+    try:
+        return run(job.scenario, job.seed, flow_time=job.flow_time)
+    except PhysicsError as exc:
+        return FailedRun(job.scenario.name, job.seed, str(exc))
 
 
 def default_workers() -> int:
@@ -106,8 +122,12 @@ def run_jobs(jobs: Sequence[Job], workers: int | None = None,
             todo.append(i)
 
     def finished(i: int, result: RunResult) -> None:
+        if not isinstance(result, FailedRun) and not result.complete:
+            # Ctrl-C reached the run (run() ends it early): the ensemble stops here too, and
+            # the cut-short run is neither cached nor averaged
+            raise KeyboardInterrupt
         results[i] = result
-        if cache:
+        if cache and not isinstance(result, FailedRun):
             cache.put(keys[i], result)
         if on_done:
             on_done(i, result)

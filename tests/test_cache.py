@@ -82,3 +82,25 @@ def test_cache_info_and_clear(tmp_path, monkeypatch):
     res = CliRunner().invoke(cli.app, ["cache", "clear"])
     assert res.exit_code == 0 and "2 runs deleted" in res.output
     assert RunCache().entries() == []
+
+
+def test_a_run_that_fails_for_physics_is_reported_and_the_rest_goes_on(tmp_path, monkeypatch):
+    from orepass_app import runner
+    from orepass_app.errors import PhysicsError
+
+    real = runner.run
+
+    def flaky(scenario, seed, **kw):
+        if seed == 2:
+            raise PhysicsError(f"{scenario.name} (seed {seed}): particle 7 left the walls")
+        return real(scenario, seed, **kw)
+
+    monkeypatch.setattr(runner, "run", flaky)
+    study = _study(tmp_path)
+    failures = []
+    cache = RunCache(tmp_path / "cache")
+    out = run_study(study, seeds=3, workers=1, failures=failures, cache=cache)
+    assert [r.seed for r in out["coarse"]] == [1, 3]
+    assert [(f.scenario, f.seed) for f in failures] == [("quick/coarse", 2)]
+    assert "left the walls" in failures[0].error
+    assert len(cache.entries()) == 2                    # a failure is never cached

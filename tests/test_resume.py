@@ -1,0 +1,63 @@
+"""Ctrl-C in the middle of a calibration, then the same command again: it resumes from the
+cached runs and ends with exactly the result of a calibration never interrupted."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+USER_EFFECT = REPO / "docs" / "examples" / "fluid_drag.py"
+STUDY = '[study]\nname = "r"\nseeds = 2\n[[cases]]\nname = "coarse"\nscenario = "quick/coarse"\n'
+
+
+def _cli(args, cache: Path, **kw):
+    env = dict(os.environ, OREPASS_CACHE_DIR=str(cache))
+    return subprocess.Popen([sys.executable, "-m", "orepass_app.cli", *map(str, args)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, **kw)
+
+
+def test_interrupted_calibrate_resumes_to_the_uninterrupted_result(tmp_path):
+    study = tmp_path / "study.toml"
+    study.write_text(STUDY)
+    meas = tmp_path / "m.csv"
+    synth = _cli(["synth", study, "--hide", "fluid_drag:c=5", "--effects-module", USER_EFFECT,
+                  "--seeds", "3", "--out", meas], tmp_path / "c0")
+    assert synth.wait(timeout=300) == 0, synth.stderr.read()
+
+    def calibrate(out: Path, cache: Path):
+        return _cli(["calibrate", study, "--measurements", meas, "--effect", "fluid_drag",
+                     "--effects-module", USER_EFFECT, "--max-evals", "7", "--out", out,
+                     "--workers", "2"], cache)
+
+    # interrupted after the third iteration's line, then run again with the same cache
+    proc = calibrate(tmp_path / "a", tmp_path / "c1")
+    seen = 0
+    t0 = time.time()
+    for line in proc.stderr:
+        seen += line.startswith("[iteration")
+        if seen == 3:
+            proc.send_signal(signal.SIGINT)
+            break
+        assert time.time() - t0 < 300
+    assert proc.wait(timeout=120) == 130
+    assert not (tmp_path / "a" / "calibrate.json").exists()
+    assert (tmp_path / "a" / "calibrate.rrd.partial").exists()
+    again = calibrate(tmp_path / "a", tmp_path / "c1")
+    _, err = again.communicate(timeout=600)
+    assert again.returncode == 0, err
+    resumed = json.loads((tmp_path / "a" / "calibrate.json").read_text())
+    # the first three iterations came from the cache: far fewer runs were simulated
+    fresh = calibrate(tmp_path / "b", tmp_path / "c2")
+    _, err = fresh.communicate(timeout=600)
+    assert fresh.returncode == 0, err
+    straight = json.loads((tmp_path / "b" / "calibrate.json").read_text())
+    assert resumed["best"] == straight["best"]
+    assert [h["values"] for h in resumed["history"]] == [h["values"] for h in straight["history"]]
+    assert resumed["cache_hits"] >= 3 * 2 and straight["cache_hits"] == 0
