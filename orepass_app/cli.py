@@ -847,6 +847,76 @@ def calibrate_cmd(
                f"{out_dir / 'calibrate.json'}, {rrd}", err=True)
 
 
+@app.command("sweep")
+def sweep_cmd(
+    study: str = typer.Argument(..., metavar="STUDY", help="Study .toml file, or a shipped "
+                                "study name (lopes2019, quick)."),
+    param: list[str] = typer.Option(..., "--param", help="NAME=a:b:n (n values from a to b; "
+                                    "NAME is effect.param such as cohesion.gamma, or "
+                                    "material.friction_wall); repeat for a grid."),
+    seeds: Optional[int] = typer.Option(None, "--seeds", min=1, max=10_000, help=SEEDS_HELP),
+    workers: int = typer.Option(0, "--workers", min=0, help=WORKERS_HELP),
+    as_json: bool = typer.Option(False, "--json", help="Print the grid as JSON instead of the "
+                                 "table (flag)."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Output directory (a path): "
+                                           "sweep.json."),
+    effects_module: Optional[list[Path]] = typer.Option(None, "--effects-module",
+                                                        help=EFFECTS_MODULE_HELP),
+    no_cache: bool = typer.Option(False, "--no-cache", help=NO_CACHE_HELP),
+    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
+    address: Optional[str] = typer.Option(None, "--address", help=ADDRESS_HELP),
+):
+    """What-if grid: each combination of parameter values run over the study's seeds."""
+    from .study import load_study
+    from .sweep import apply_point, grid, parse_axis, summarise
+
+    try:
+        check_executor(executor, address)
+        load_user_effects(effects_module)
+        study_obj = load_study(study)
+        axes = [parse_axis(p) for p in param]
+        if out_dir is not None:
+            _prepare_dir(out_dir, "sweep.json")
+    except InputError as exc:
+        fail(exc)
+    cache = make_cache(no_cache)
+    points = grid(axes)
+    rows = []
+    try:
+        for k, point in enumerate(points):
+            typer.echo(f"[{k + 1}/{len(points)}] " + ", ".join(f"{n} = {v:g}"
+                                                            for n, v in point.items()), err=True)
+            ens = run_ensembles(apply_point(study_obj, axes, point), seeds, workers,
+                                cache=cache, executor=executor, address=address)
+            rows += [dict(point=point, case=c, **summarise(rs)) for c, rs in ens.items()]
+    except InputError as exc:
+        fail(exc)
+    except PhysicsError as exc:
+        fail(exc, code=EXIT_PHYSICS)
+    except KeyboardInterrupt:
+        typer.echo(f"interrupted after {len(rows)} of {len(points) * len(study_obj.cases)} "
+                   f"rows; the finished runs are cached: run it again to go on", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+    data = dict(study=study_obj.source, axes=[a.label for a in axes], rows=rows)
+    if out_dir is not None:
+        write_json_atomic(out_dir / "sweep.json", data)
+    if as_json:
+        typer.echo(json.dumps(_json_safe(data), indent=2))
+        return
+    table = Table(*[a.label for a in axes], "case", "runs", "arched", "flow velocity m/s",
+                  "discharge rate kg/s", "discharged kg",
+                  title=f"orepass sweep: {study_obj.name}")
+    for r in rows:
+        fv = ("-" if r["flow_velocity"] is None else f"{r['flow_velocity']:.4g}"
+              + (f" ± {r['flow_velocity_sd']:.2g}" if r["flow_velocity_sd"] is not None
+                 else ""))
+        table.add_row(*[f"{r['point'][a.label]:g}" for a in axes], r["case"], str(r["runs"]),
+                      f"{r['arched']:.2f}", fv,
+                      "-" if r["discharge_rate"] is None else f"{r['discharge_rate']:.4g}",
+                      f"{r['discharged_mass']:.3g}")
+    out.print(table)
+
+
 cache_app = typer.Typer(help="The cache of finished runs (`$OREPASS_CACHE_DIR`, else "
                              "~/.cache/orepass).", no_args_is_help=True)
 app.add_typer(cache_app, name="cache")

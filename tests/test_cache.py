@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
+
 from typer.testing import CliRunner
 
 from orepass_app import cli
@@ -104,3 +106,35 @@ def test_a_run_that_fails_for_physics_is_reported_and_the_rest_goes_on(tmp_path,
     assert [(f.scenario, f.seed) for f in failures] == [("quick/coarse", 2)]
     assert "left the walls" in failures[0].error
     assert len(cache.entries()) == 2                    # a failure is never cached
+
+
+def test_sweep_runs_a_grid_and_reuses_the_cache(tmp_path):
+    import json
+
+    path = tmp_path / "study.toml"
+    path.write_text(STUDY)
+    args = ["sweep", str(path), "--param", "material.friction_wall=0.3:0.7:2", "--seeds", "2",
+            "--json"]
+    res = CliRunner().invoke(cli.app, args)
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.stdout)["rows"]
+    assert [r["point"]["material.friction_wall"] for r in rows] == [0.3, 0.7]
+    slow, fast = rows[1]["flow_velocity"], rows[0]["flow_velocity"]
+    assert fast > slow                  # less wall friction: the plug slides out faster
+    cache = RunCache()
+    before = len(cache.entries())
+    assert CliRunner().invoke(cli.app, args).exit_code == 0
+    assert len(cache.entries()) == before      # the second sweep simulated nothing new
+
+
+@pytest.mark.parametrize("param, expected", [
+    ("cohesion.gamma=0:9:3", "leaves the physical range [0, 0.3]"),
+    ("material.density=1:2:2", "not a material field to sweep"),
+    ("magic.x=0:1:2", "not an effect parameter"),
+    ("cohesion.gamma=0:0.1", "expected NAME=a:b:n"),
+])
+def test_sweep_bad_param_is_one_line(tmp_path, param, expected):
+    path = tmp_path / "study.toml"
+    path.write_text(STUDY)
+    res = CliRunner().invoke(cli.app, ["sweep", str(path), "--param", param])
+    assert res.exit_code == 2 and expected in res.output, res.output

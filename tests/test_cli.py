@@ -38,7 +38,8 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--noise": ["fraction", "0-1"], "--candidates": ["comma-separated"],
                 "--effect": ["EFFECT", "bounds"], "--free": ["comma-separated", "friction_wall"],
                 "--max-evals": ["count", ">= 2"], "--no-cache": ["flag", "cache"],
-                "--executor": ["local", "dask"], "--address": ["tcp://", "scheduler"]}
+                "--executor": ["local", "dask"], "--address": ["tcp://", "scheduler"],
+                "--param": ["NAME=a:b:n", "material.friction_wall"]}
 
 
 def _flat(text: str) -> str:

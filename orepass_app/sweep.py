@@ -1,0 +1,97 @@
+"""What-if grids: every combination of chosen parameter values, each run over the study's seeds.
+
+A parameter is `effect.param` (the effect is added to every case at that value) or
+`material.field` (friction, restitution: the [material] value of every case). Values are
+`a:b:n`, n evenly spaced values from a to b inclusive, checked against the physical bounds.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .effects import available
+from .errors import InputError
+from .scenario import Material
+
+
+@dataclass(frozen=True)
+class Axis:
+    kind: str            # effect | material
+    owner: str           # effect name, or "material"
+    name: str
+    values: tuple[float, ...]
+
+    @property
+    def label(self) -> str:
+        return f"{self.owner}.{self.name}"
+
+
+def parse_axis(text: str) -> Axis:
+    """`NAME=a:b:n` with NAME effect.param or material.field."""
+    where = "--param"
+    name, eq, spec = text.partition("=")
+    owner, dot, field = name.strip().partition(".")
+    parts = spec.split(":")
+    if not eq or not dot or len(parts) != 3:
+        raise InputError("", where, f"'{text}': expected NAME=a:b:n with NAME effect.param or "
+                                    f"material.field, e.g. cohesion.gamma=0:0.1:5")
+    try:
+        a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise InputError("", where, f"'{text}': a and b must be numbers, n an integer") from None
+    if n < 1 or n > 100 or a > b or not (math.isfinite(a) and math.isfinite(b)):
+        raise InputError("", where, f"'{text}': need a <= b and 1 <= n <= 100")
+    if owner == "material":
+        fields = Material.__dataclass_fields__
+        if field not in fields or field == "density":
+            raise InputError("", where, f"'{field}' is not a material field to sweep (allowed: "
+                             f"{', '.join(f for f in fields if f != 'density')})")
+        lo, hi = fields[field].metadata["lo"], fields[field].metadata["hi"]
+        kind = "material"
+    else:
+        effects = available()
+        if owner not in effects or field not in effects[owner].params:
+            raise InputError("", where, f"'{name}' is not an effect parameter (see `orepass "
+                                        f"effects`)")
+        p = effects[owner].params[field]
+        lo, hi = p.lo, p.hi
+        kind = "effect"
+    if a < lo or b > hi:
+        raise InputError("", where, f"{name} from {a:g} to {b:g} leaves the physical range "
+                                    f"[{lo:g}, {hi:g}]")
+    values = tuple(float(x) for x in np.linspace(a, b, n)) if n > 1 else (a,)
+    return Axis(kind, owner, field, values)
+
+
+def grid(axes: list[Axis]) -> list[dict[str, float]]:
+    return [dict(zip([ax.label for ax in axes], combo))
+            for combo in itertools.product(*[ax.values for ax in axes])]
+
+
+def apply_point(study, axes: list[Axis], point: dict[str, float]):
+    effects: dict[str, dict[str, float]] = {}
+    material: dict[str, float] = {}
+    for ax in axes:
+        if ax.kind == "effect":
+            effects.setdefault(ax.owner, {})[ax.name] = point[ax.label]
+        else:
+            material[ax.name] = point[ax.label]
+    if effects:
+        study = study.with_effects(tuple((n, tuple(sorted(p.items())))
+                                         for n, p in effects.items()))
+    return study.with_material(material) if material else study
+
+
+def summarise(results: list) -> dict:
+    """Per case: arching fraction, flow velocity and discharge rate over the seeds."""
+    fv = [r.flow_velocity for r in results if r.flow_velocity is not None]
+    rate = [r.discharge_rate for r in results if r.discharge_rate is not None]
+    return dict(runs=len(results), arched=float(np.mean([r.arched for r in results])),
+                flow_velocity=float(np.mean(fv)) if fv else None,
+                flow_velocity_sd=float(np.std(fv, ddof=1)) if len(fv) > 1 else None,
+                discharge_rate=float(np.mean(rate)) if rate else None,
+                discharged_mass=float(np.mean([r.discharged_mass for r in results])))
