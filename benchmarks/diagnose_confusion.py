@@ -3,7 +3,8 @@ study -> the confusion matrix (hidden against diagnosed) and the recovery error.
 
 For each entry: `synth` measurements from the quick study with one effect hidden (truth seeds
 from synth.TRUTH_FIRST_SEED + 1000 x replicate, noise 2%), then `diagnose` with every built-in
-effect as a candidate on the model's own seeds. Entries are appended to the JSON as they
+effect as a candidate on the model's own seeds. The model's runs do not depend on the
+measurements, so through the run cache (orepass_app/cache.py) the entries share them. Entries are appended to the JSON as they
 finish, so an interrupted sweep resumes where it stopped (entries already there are skipped).
 
     python benchmarks/diagnose_confusion.py                        # the default sweep
@@ -29,6 +30,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from orepass_app.cache import RunCache  # noqa: E402
 from orepass_app.diagnose import diagnose  # noqa: E402
 from orepass_app.effects import available, parse_effect_spec  # noqa: E402
 from orepass_app.ensemble import run_study  # noqa: E402
@@ -51,10 +53,12 @@ def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
         effects = ((name, tuple(sorted(values.items()))),)
     truth = dataclasses.replace(study.with_effects(effects) if effects else study,
                                 first_seed=TRUTH_FIRST_SEED + 1000 * replicate)
-    rows = synthesize(study, run_study(truth, seeds=truth_seeds, workers=workers),
+    cache = RunCache()        # the model's runs are the same in every entry: computed once
+    rows = synthesize(study, run_study(truth, seeds=truth_seeds, workers=workers,
+                                       cache=cache),
                       noise=noise, rng=np.random.default_rng(replicate))
     meas = Measurements(f"synth({hidden}, replicate {replicate})", tuple(rows))
-    ev = Evaluator(study, meas, seeds=seeds, workers=workers)
+    ev = Evaluator(study, meas, seeds=seeds, workers=workers, run_cache=cache)
     result = diagnose(ev, sorted(available()),
                       progress=lambda s: print(f"    {s}", flush=True))
     v = result["verdict"]
