@@ -439,7 +439,11 @@ def print_comparison(cmp, max_rows: int) -> None:
               f"(99% band if the model agrees: {cmp.band[0]:.2f}-{cmp.band[1]:.2f}); "
               f"{n_fail} of {len(cmp.rows)} values fail (|z| > 3); seeds per case: "
               + ", ".join(f"{k} {v}" for k, v in cmp.seeds.items()))
-    if not cmp.failures:
+    if cmp.systematic:
+        out.print("The score lies above the 99% band: the model disagrees with the data as a "
+                  "whole (many residuals beyond their noise together), even where no single "
+                  "value fails.")
+    elif not cmp.failures:
         out.print("The model agrees with every measured value.")
     for f in cmp.failures:
         out.print(f"- {f['sentence']}")

@@ -78,8 +78,14 @@ class Comparison:
     notices: list[str] = field(default_factory=list)
 
     @property
+    def systematic(self) -> bool:
+        """The score lies above the band an agreeing model reaches, whatever single rows say:
+        many small residuals in one direction are a failure too."""
+        return self.score is not None and self.score > self.band[1]
+
+    @property
     def agrees(self) -> bool:
-        return not self.failures
+        return not self.failures and not self.systematic
 
     def to_json_dict(self) -> dict:
         return dict(study=self.study, measurements=self.measurements,
@@ -87,7 +93,7 @@ class Comparison:
                     score=dict(chi2_per_value=self.score, values=self.n_scored,
                                band_99=list(self.band), z_fail=Z_FAIL),
                     failures=self.failures, seeds=self.seeds, notices=self.notices,
-                    agrees=self.agrees)
+                    systematic=self.systematic, agrees=self.agrees)
 
 
 def chi2_band(n: int, probability: float = BAND_PROBABILITY) -> tuple[float, float]:

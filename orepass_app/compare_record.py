@@ -58,9 +58,11 @@ def table_markdown(cmp: Comparison, limit: int = 200) -> str:
 
 
 def failures_markdown(cmp: Comparison) -> str:
-    if not cmp.failures:
-        return "The model agrees with every measured value (|z| <= 3)."
-    return "\n".join(f"- {f['sentence']}" for f in cmp.failures)
+    lines = [f"- {f['sentence']}" for f in cmp.failures]
+    if cmp.systematic:
+        lines.append(f"- The score {cmp.score:.2f} lies above the 99% band "
+                     f"({cmp.band[1]:.2f}): the model disagrees with the data as a whole.")
+    return "\n".join(lines) or "The model agrees with every measured value (|z| <= 3)."
 
 
 def _mean_series(results, probe: str) -> tuple[np.ndarray, np.ndarray]:

@@ -263,3 +263,13 @@ def test_shipped_studies_load_with_their_measurements():
     assert by_case["gravel0"]["flow_velocity"] == pytest.approx(0.2855)
     assert [c.name for c in load_study("quick").cases] == ["coarse", "medium", "fine", "wide",
                                                             "silo"]
+
+
+def test_many_small_residuals_in_one_direction_fail_as_a_whole(setup):
+    """Every velocity 2 sigma low: no single row beyond 3, but the score leaves the band."""
+    d, study, truth, model = setup
+    rows = synthesize(study, truth)
+    shifted = [dataclasses.replace(m, value=m.value - 2.2 * m.sigma)
+               if "velocity" in m.quantity else m for m in rows]
+    cmp = compare(study, _roundtrip(d, study, shifted, "shift.csv"), model)
+    assert cmp.score > cmp.band[1] and cmp.systematic and not cmp.agrees
