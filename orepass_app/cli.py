@@ -898,10 +898,16 @@ def sweep_cmd(
     except PhysicsError as exc:
         fail(exc, code=EXIT_PHYSICS)
     except KeyboardInterrupt:
+        if out_dir is not None:
+            write_json_atomic(out_dir / "sweep.partial.json",
+                              dict(study=study_obj.source, axes=[a.label for a in axes],
+                                   rows=rows, complete=False))
         typer.echo(f"interrupted after {len(rows)} of {len(points) * len(study_obj.cases)} "
-                   f"rows; the finished runs are cached: run it again to go on", err=True)
+                   f"rows (kept in sweep.partial.json with --out); the finished runs are "
+                   f"cached: run it again to go on", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
-    data = dict(study=study_obj.source, axes=[a.label for a in axes], rows=rows)
+    data = dict(study=study_obj.source, axes=[a.label for a in axes], rows=rows,
+                complete=True)
     if out_dir is not None:
         write_json_atomic(out_dir / "sweep.json", data)
     if as_json:
