@@ -2,7 +2,8 @@
 
 The key is a SHA-256 of: the scenario's content (every section, its effects and parameters;
 not the file's path), the seed, the flow-time cap, the orepass version and a digest of its
-source files (a changed engine never reuses old runs, even before the version is bumped), and
+source files (a changed engine never reuses old runs, even before the version is bumped), the
+pymunk / Chipmunk and numpy versions (another pymunk release gives other trajectories), and
 the content of every user effect file loaded (--effects-module). Change any of them and the
 key changes.
 
@@ -57,9 +58,13 @@ def job_key(scenario, seed: int, flow_time: float | None) -> str:
     """The hash of everything that determines a run's result."""
     from .effects.base import LOADED_MODULES
 
+    import numpy
+    import pymunk
+
     content = dataclasses.asdict(scenario)
     content.pop("source", None)                 # where the file lives does not matter
     blob = json.dumps(dict(orepass=__version__, code=code_digest(), scenario=content,
+                           engine=(pymunk.version, pymunk.chipmunk_version, numpy.__version__),
                            seed=int(seed),
                            flow_time=flow_time,
                            user_effects={p: _file_digest(p) for p in LOADED_MODULES}),

@@ -142,7 +142,8 @@ def calibrate(evaluate: Callable, free: list[FreeParam], *, max_evals: int = 40,
 
 def surrogate_minimum(free: list[FreeParam], history: list[dict]) -> list[float] | None:
     """Minimum of a least-squares quadratic in unit coordinates through the evaluations
-    nearest the best (3 per coefficient); None when it is not convex or has too few points."""
+    nearest the best (6 for one parameter, 2 per coefficient for more); None when it is not
+    convex or has too few points."""
     d = len(free)
     n_coef = (d + 1) * (d + 2) // 2
     pts = [([fp.to_unit(h["values"][fp.label]) for fp in free], h["chi2"]) for h in history
@@ -151,7 +152,9 @@ def surrogate_minimum(free: list[FreeParam], history: list[dict]) -> list[float]
         return None
     best_u = np.array(min(pts, key=lambda p: p[1])[0])
     pts.sort(key=lambda p: float(np.sum((np.array(p[0]) - best_u) ** 2)))
-    pts = pts[:max(n_coef + 2, 3 * n_coef)]
+    # only the neighbourhood: chi^2 over the whole range (decades, in log coordinates) is not
+    # a parabola, and far points drag the minimum away (measured: 4.3 against a true 5.0)
+    pts = pts[:max(n_coef + 3, 2 * n_coef)]
     U = np.array([p[0] for p in pts])
     y = np.array([p[1] for p in pts])
 

@@ -22,11 +22,20 @@ class Job:
 
 
 def _load_user_effects(paths: tuple[str, ...]) -> None:
-    """Worker initializer: register the user effect files the parent loaded."""
+    """Register the user effect files the parent loaded (in a worker, or on a Dask worker)."""
     from .effects import load_effects_module
 
     for path in paths:
         load_effects_module(path)
+
+
+def _init_worker(paths: tuple[str, ...]) -> None:
+    """Pool worker initializer. Ctrl-C is the parent's to handle: a worker that took it too
+    would die mid-task and break the pool (BrokenProcessPool instead of a clean stop)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _load_user_effects(paths)
 
 
 @dataclass(frozen=True)
@@ -141,14 +150,18 @@ def run_jobs(jobs: Sequence[Job], workers: int | None = None,
         return results
     from .effects.base import LOADED_MODULES
 
-    with ProcessPoolExecutor(max_workers=min(workers, len(todo)), initializer=_load_user_effects,
-                             initargs=(tuple(LOADED_MODULES),)) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), initializer=_init_worker,
+                               initargs=(tuple(LOADED_MODULES),))
+    try:
         futures = {pool.submit(_run_job, jobs[i]): i for i in todo}
-        try:
-            for fut in as_completed(futures):
-                finished(futures[fut], fut.result())
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
-        return results
+        for fut in as_completed(futures):
+            finished(futures[fut], fut.result())
+    except BaseException:
+        # Ctrl-C (or an error): stop now, not after the runs in flight; what finished is kept
+        # (and cached); the workers' half-done runs are dropped with them
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    return results

@@ -18,9 +18,13 @@ STUDY = '[study]\nname = "r"\nseeds = 2\n[[cases]]\nname = "coarse"\nscenario = 
 
 def _cli(args, cache: Path, **kw):
     env = dict(os.environ, OREPASS_CACHE_DIR=str(cache))
+    # SIGINT back to its default in the child: a CI runner started in the background
+    # ignores it, and the child would inherit that (Python then installs no Ctrl-C handler)
     return subprocess.Popen([sys.executable, "-m", "orepass_app.cli", *map(str, args)],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, **kw)
+                            text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+                            **kw)
 
 
 def test_interrupted_calibrate_resumes_to_the_uninterrupted_result(tmp_path):
