@@ -668,15 +668,21 @@ def diagnose_cmd(
         count[0] += 1
         typer.echo(f"[{count[0]:3d}, {evaluate.runs} runs] {text}", err=True)
 
+    partial: dict = {}
     try:
-        result = diagnose(evaluate, names, progress=progress)
+        result = diagnose(evaluate, names, progress=progress, partial=partial)
     except InputError as exc:           # e.g. a Dask scheduler that cannot be reached
         fail(exc)
     except PhysicsError as exc:
         fail(exc, code=EXIT_PHYSICS)
     except KeyboardInterrupt:
-        typer.echo("interrupted: no verdict; the finished runs are cached, so the same "
-                   "command started again goes on where this one stopped", err=True)
+        if out_dir is not None:
+            write_json_atomic(out_dir / "diagnose.partial.json",
+                              dict(partial, complete=False, verdict=None))
+        typer.echo(f"interrupted: no verdict ({len(partial.get('candidates', []))} of "
+                   f"{len(names)} candidates fitted, in diagnose.partial.json with --out); the "
+                   f"finished runs are cached, so the same command started again goes on "
+                   f"where this one stopped", err=True)
         raise typer.Exit(EXIT_INTERRUPTED) from None
     result["runs"] = evaluate.runs
     result["failed_runs"] = [dict(scenario=f.scenario, seed=f.seed, error=f.error)

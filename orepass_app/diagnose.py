@@ -150,14 +150,21 @@ def _lines(cmp: Comparison, agrees: bool) -> set[int]:
 
 
 def diagnose(evaluate: Callable, candidates: list[str],
-             progress: Callable[[str], None] | None = None) -> dict:
-    """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready)."""
+             progress: Callable[[str], None] | None = None,
+             partial: dict | None = None) -> dict:
+    """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready).
+
+    `partial`, if given, is filled as the work goes (baseline, then each finished candidate),
+    so an interrupted diagnosis can still show what it has."""
+    partial = {} if partial is None else partial
     base = evaluate({})
     n = len(base.rows)
     band = chi2_band(base.n_scored)
     base_failing = _lines(base, False)
     out = []
     agrees = base.score is not None and base.score <= band[1] and not base_failing
+    partial["baseline"] = dict(score=base.score, values=n, band_99=list(band),
+                               failing=sorted(base_failing))
     for name in [] if agrees else candidates:      # nothing to explain: no fitting needed
         cls = get_effect(name)
         params, sigma, path = fit_effect(name, evaluate, progress=progress)
@@ -170,6 +177,7 @@ def diagnose(evaluate: Callable, candidates: list[str],
                              fixes=sorted(base_failing - failing),
                              leaves=sorted(base_failing & failing),
                              breaks=sorted(failing - base_failing), path=path))
+        partial.setdefault("candidates", []).append(out[-1].to_json_dict())
     out.sort(key=lambda c: c.bic)
     baseline = dict(score=base.score, chi2=chi2_total(base), bic=bic(base, 0),
                     evidence=-bic(base, 0) / 2, values=n, band_99=list(band),

@@ -65,3 +65,27 @@ def test_interrupted_calibrate_resumes_to_the_uninterrupted_result(tmp_path):
     assert resumed["best"] == straight["best"]
     assert [h["values"] for h in resumed["history"]] == [h["values"] for h in straight["history"]]
     assert resumed["cache_hits"] >= 3 * 2 and straight["cache_hits"] == 0
+
+
+def test_interrupted_diagnose_keeps_the_candidates_it_finished(tmp_path):
+    study = tmp_path / "study.toml"
+    study.write_text(STUDY)
+    meas = tmp_path / "m.csv"
+    synth = _cli(["synth", study, "--hide", "fluid_drag:c=5", "--effects-module", USER_EFFECT,
+                  "--seeds", "3", "--out", meas], tmp_path / "c0")
+    assert synth.wait(timeout=300) == 0, synth.stderr.read()
+    proc = _cli(["diagnose", study, "--measurements", meas, "--candidates",
+                 "air_drag,fluid_drag", "--effects-module", USER_EFFECT, "--out",
+                 tmp_path / "d"], tmp_path / "c1")
+    t0 = time.time()
+    for line in proc.stderr:                  # air_drag is fitted first, then fluid_drag
+        if "] fluid_drag" in line:
+            proc.send_signal(signal.SIGINT)
+            break
+        assert time.time() - t0 < 300
+    assert proc.wait(timeout=120) == 130
+    partial = json.loads((tmp_path / "d" / "diagnose.partial.json").read_text())
+    assert partial["complete"] is False and partial["verdict"] is None
+    assert [c["effect"] for c in partial["candidates"]] == ["air_drag"]
+    assert partial["baseline"]["failing"]
+    assert not (tmp_path / "d" / "diagnose.json").exists()
