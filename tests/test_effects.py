@@ -98,6 +98,20 @@ def on_the_gate(geom):
     return (0.2, R - 2e-5)            # 0.02 mm into the gate's face: the contact exists at t=0
 
 
+def slide_acceleration(world, theta_deg: float, settle_s: float) -> float:
+    """Tilt gravity by theta over the gate, let the contact form, fit x(t) over 0.2 s."""
+    th = math.radians(theta_deg)
+    world.space.gravity = (G * math.sin(th), -G * math.cos(th))
+    for _ in range(int(settle_s / world.dt)):
+        world.step()
+    t, x = [], []
+    for _ in range(int(0.2 / world.dt)):
+        world.step()
+        t.append(world.time)
+        x.append(float(world.read_state().pos[0, 0]))
+    return float(np.polyfit(t, x, 2)[0] * 2)
+
+
 @pytest.mark.parametrize("theta, mu_p", [(10.0, 0.1), (4.0, 0.05), (20.0, 0.0)])
 def test_plate_friction_slides_at_g_sin_minus_mu_p_cos(theta, mu_p):
     """Gravity tilted by theta over a frictionless floor: the plates' cap is mu_p m g cos
@@ -105,15 +119,7 @@ def test_plate_friction_slides_at_g_sin_minus_mu_p_cos(theta, mu_p):
     nothing grips the disk's rim)."""
     world = one_disk({"effects": [{"name": "plate_friction", "mu_p": mu_p}]}, on_the_gate)
     th = math.radians(theta)
-    world.space.gravity = (G * math.sin(th), -G * math.cos(th))
-    for _ in range(int(0.05 / world.dt)):
-        world.step()
-    t, x = [], []
-    for _ in range(int(0.2 / world.dt)):
-        world.step()
-        t.append(world.time)
-        x.append(float(world.read_state().pos[0, 0]))
-    a = float(np.polyfit(t, x, 2)[0] * 2)
+    a = slide_acceleration(world, theta, 0.05)
     assert a == pytest.approx(G * (math.sin(th) - mu_p * math.cos(th)), rel=0.02)
 
 
@@ -214,15 +220,7 @@ def test_wall_friction_scales_the_wall_coefficient_a_block_slides_with(scale):
                      on_the_gate)
     world.lock_rotation()
     th = math.radians(40.0)
-    world.space.gravity = (G * math.sin(th), -G * math.cos(th))
-    for _ in range(int(0.02 / world.dt)):
-        world.step()
-    t, x = [], []
-    for _ in range(int(0.2 / world.dt)):
-        world.step()
-        t.append(world.time)
-        x.append(float(world.read_state().pos[0, 0]))
-    a = float(np.polyfit(t, x, 2)[0] * 2)
+    a = slide_acceleration(world, 40.0, 0.02)
     expected = max(0.0, G * (math.sin(th) - 0.5 * scale * math.cos(th)))
     assert a == pytest.approx(expected, rel=0.02, abs=0.02)
 
