@@ -135,3 +135,41 @@ def test_unreachable_scheduler_is_one_line_and_exit_2(tmp_path):
     res = CliRunner().invoke(cli.app, ["synth", str(study), "--out", str(tmp_path / "m.csv"),
                                        "--executor", "dask"])
     assert res.exit_code == 2 and "--address: missing" in res.output
+
+
+def _scheduler_tasks(c) -> int:
+    return c.run_on_scheduler(lambda dask_scheduler: len(dask_scheduler.tasks))
+
+
+def test_sigterm_stops_a_dask_compare_and_its_tasks(tmp_path, cluster):
+    """SIGTERM on `compare --executor dask` is Ctrl-C: exit 143, no traceback, and its tasks
+    are cancelled on the cluster (nothing left queued or running for a command that is gone)."""
+    from distributed import Client
+
+    study = tmp_path / "study.toml"
+    study.write_text(STUDY.replace("seeds = 3", "seeds = 12"))
+    env = dict(os.environ, OREPASS_CACHE_DIR=str(tmp_path / "c"))
+    meas = tmp_path / "m.csv"
+    synth = subprocess.run([sys.executable, "-m", "orepass_app.cli", "synth", study, "--seeds",
+                            "1", "--workers", "1", "--out", meas], capture_output=True,
+                           text=True, timeout=300, env=env)
+    assert synth.returncode == 0, synth.stderr
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "orepass_app.cli", "compare", str(study), "--measurements",
+         str(meas), "--executor", "dask", "--address", cluster.address, "--no-cache"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        preexec_fn=lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL))
+    with Client(cluster.address, timeout="20s") as c:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None and not _scheduler_tasks(c):
+            time.sleep(0.2)
+        assert proc.poll() is None and _scheduler_tasks(c), "no task reached the cluster"
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=60)
+        assert proc.returncode == 143, (proc.returncode, stderr)
+        assert "Traceback" not in stdout + stderr, stderr
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and _scheduler_tasks(c):
+            time.sleep(0.2)
+        assert _scheduler_tasks(c) == 0, "the command's tasks stayed on the cluster"

@@ -49,6 +49,16 @@ def test_grid_spans_the_bounds_geometrically_or_around_an_inner_off():
     assert g[0] == 0.3 and g[-1] == 1.5 and 1.0 not in g and len(g) == 5
 
 
+def test_a_linear_parameter_is_searched_evenly_without_repeating_its_off_bound():
+    """Angularity acts about evenly from 0 to 1 (repose 9.6 deg -> 36 deg): a geometric grid
+    would spend four of five points below 0.33, and `off` is the baseline already."""
+    from orepass_app.effects import get_effect
+    p = get_effect("grain_shape").params["angularity"]
+    assert not p.acts_over_decades
+    assert _grid(p, 5) == pytest.approx([0.2, 0.4, 0.6, 0.8, 1.0])
+    assert _grid(Param(1.0, 0.0, 1.0, "", "", linear=True), 4) == pytest.approx([0, 0.25, 0.5, 0.75])
+
+
 @pytest.mark.parametrize("kind, status, words", [
     ("physics", "explained", "Missing: e"),
     ("parameter", "explained", "Nothing is missing, a value is off"),
@@ -63,6 +73,44 @@ def test_verdict_says_what_kind_of_explanation_the_best_candidate_is(kind, statu
     assert v["status"] == status and v["effect"] == "e" and v["text"].startswith(words)
     far = dataclasses.replace(best, score=5.0, bic=50.0)       # better, but not in the band
     assert verdict(base, [far], (0.7, 1.3))["status"] == "unexplained"
+
+
+def _cand(effect="e", **kw):
+    base = dict(effect=effect, kind="physics", params={"p": 0.5}, uncertainty={"p": 0.1},
+                score=1.0, chi2=10.0, bic=12.0, evidence=-6.0, fixes=[3], leaves=[], breaks=[])
+    return Candidate(**{**base, **kw})
+
+
+@pytest.mark.parametrize("change, reason", [
+    (dict(bic=28.2, score=1.2), "under the 2"),             # dBIC 1.8: noise can do that
+    (dict(at_bound=["p"]), "needs more than its physical bounds allow"),
+    (dict(leaves=[4], fixes=[]), "line(s) 4"),              # in the band, a line still fails
+])
+def test_a_candidate_that_breaks_one_rule_is_never_explained(change, reason):
+    """The false alarm of the issue (4.62 -> 4.19, dBIC 0.2, c_d at its bound 1.5, the
+    failing row still failing) and each rule alone: "unexplained", with the reason."""
+    base = dict(score=1.5, bic=30.0, failing=[4])
+    v = verdict(base, [_cand(**change)], (0.7, 1.3))
+    assert v["status"] == "unexplained" and v["effect"] is None, v
+    assert v["closest"] == "e" and reason in v["text"], v["text"]
+
+
+def test_the_first_candidate_meeting_every_rule_explains_and_the_one_above_is_named():
+    base = dict(score=9.0, bic=90.0, failing=[3])
+    capped = _cand("a", bic=8.0, at_bound=["p"])            # best BIC, but at its bound
+    inside = _cand("b", bic=12.0)
+    v = verdict(base, [capped, inside], (0.7, 1.3))
+    assert v["status"] == "explained" and v["effect"] == "b", v
+    assert "a (it needs more than its physical bounds allow" in v["text"]
+
+
+def test_a_fit_at_the_far_bound_is_flagged_and_one_inside_is_not():
+    from orepass_app.study.diagnose import bounds_reached
+
+    assert bounds_reached("air_drag", {"c_d": 1.5}) == ["c_d"]         # the issue's c_d = 1.5
+    assert bounds_reached("air_drag", {"c_d": 1.0}) == []
+    assert bounds_reached("air_drag", {"c_d": 0.0}) == []             # off: the baseline
+    assert bounds_reached("wall_friction", {"scale": 0.3}) == ["scale"]   # inner off: both
 
 
 def test_plain_model_data_gives_nothing_missing(tmp_path):

@@ -120,3 +120,33 @@ def test_a_signal_stops_an_ensemble_and_its_workers(tmp_path, sig, code):
         for w in [proc.pid, *workers]:
             if _alive(w):
                 os.kill(w, signal.SIGKILL)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_sigterm_stops_validate_at_once_with_its_workers(tmp_path):
+    """validate's own pools (drained heaps here; Janssen's columns alike) stop at the signal.
+    Before, a `with ProcessPoolExecutor` block waited for every queued heap (about 20 s each)
+    before the command could exit."""
+    proc = _start("validate", "--quick", "--only", "repose", "--workers", "2", "--out",
+                  tmp_path / "v")
+    deadline = time.monotonic() + 120
+    workers: list[int] = []
+    while time.monotonic() < deadline and proc.poll() is None and len(workers) < 2:
+        workers = _children(proc.pid)
+        time.sleep(0.2)
+    assert len(workers) >= 2 and proc.poll() is None, "no pool seen"
+    time.sleep(1.0)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    try:
+        stdout, stderr = proc.communicate(timeout=60)
+        waited = time.monotonic() - t0
+        assert proc.returncode == EXIT_TERMINATED, (proc.returncode, stderr)
+        assert "Traceback" not in stdout + stderr, stderr
+        assert waited < 10, f"validate took {waited:.0f} s to stop"
+        time.sleep(1.0)
+        assert [w for w in workers if _alive(w)] == [], "pool workers outlived the command"
+    finally:
+        for w in [proc.pid, *workers]:
+            if _alive(w):
+                os.kill(w, signal.SIGKILL)

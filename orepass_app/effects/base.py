@@ -31,13 +31,15 @@ class Param:
     hi: float
     unit: str
     meaning: str
+    linear: bool = False    # acts evenly across its range (a shape): searched linearly
 
     @property
     def acts_over_decades(self) -> bool:
         """Off at a lower bound >= 0 (a friction, a drag, a pull-off force): the parameter
         matters over decades (plate friction 0.001 already shows), so a search steps through
-        it geometrically, in log coordinates, not linearly."""
-        return self.off <= self.lo and self.lo >= 0
+        it geometrically, in log coordinates, not linearly. A parameter declared `linear`
+        (angularity: repose rises about evenly from 0 to 1) is not."""
+        return self.off <= self.lo and self.lo >= 0 and not self.linear
 
 
 def check_values(effect: type["Effect"], values: dict, source: str = "",

@@ -22,7 +22,8 @@ class GrainShape(Effect):
     summary = "angular grains: convex polygons of the given angularity instead of disks"
     params = {"angularity": Param(off=0.0, lo=0.0, hi=1.0, unit="-",
                                   meaning="corner sharpness of the polygons (0 = disks, "
-                                          "1 = sharp corners)")}
+                                          "1 = sharp corners)",
+                                  linear=True)}
     needs_contacts = False
 
     def particle_overrides(self, particles) -> dict:

@@ -20,9 +20,9 @@ import math
 import os
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
-from ..errors import InputError
+from ..errors import InputError, OutputError
 
 
 def json_safe(x):
@@ -61,17 +61,28 @@ def create_fresh(tmp: Path) -> int:
 
 
 @contextmanager
-def atomic_path(path: str | Path, suffix: str = ".tmp", *,
-                keep_partial: bool = False) -> Iterator[Path]:
+def atomic_path(path: str | Path, suffix: str = ".tmp", *, keep_partial: bool = False,
+                verify: Callable[[Path], str | None] | None = None) -> Iterator[Path]:
     """Yields the temporary name to write (already created, empty, a regular file: never a
     link); it becomes `path` when the block ends. On an error or Ctrl-C it is removed, or kept
-    (`keep_partial`: a recording valid so far) and the error goes on."""
+    (`keep_partial`: a recording valid so far) and the error goes on.
+
+    `verify(tmp)` returns why the written file is not whole (rrd_whole.rrd_problem: a
+    recording whose writer thread failed silently), or None: a file it rejects is removed
+    (truncated, of no use, and it holds the space) and never renamed over `path`; the block
+    ends in an OutputError (exit 74)."""
     path = Path(path)
     tmp = path.with_name(path.name + suffix)
     os.close(create_fresh(tmp))
     try:
         yield tmp
+        problem = verify(tmp) if verify else None
+        if problem:
+            tmp.unlink(missing_ok=True)
+            raise OutputError(path, f"{problem}; removed, not renamed into place")
         os.replace(tmp, path)
+    except OutputError:
+        raise
     except BaseException:
         if not keep_partial:
             tmp.unlink(missing_ok=True)

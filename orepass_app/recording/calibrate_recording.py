@@ -16,6 +16,8 @@ from pathlib import Path
 import rerun as rr
 import rerun.blueprint as rrb
 
+from .rrd_whole import flush_file_sink
+
 
 class CalibrateRecorder:
     """Writes the recording to `path` as the iterations come; the caller gives it a temporary
@@ -62,5 +64,5 @@ class CalibrateRecorder:
     def close(self, summary: str) -> None:
         self.rec.log("/summary", rr.TextDocument(summary, media_type="text/markdown"),
                      static=True)
-        self.rec.flush()
+        flush_file_sink(self.rec)
         self.rec.disconnect()

@@ -29,6 +29,7 @@ import rerun.blueprint as rrb
 from ..study.compare import LABELS, Z_FAIL, Comparison
 from ..engine.geometry import build_geometry, probe_points
 from .atomic import atomic_path
+from .rrd_whole import flush_file_sink, rrd_problem
 from ..engine.scenario import mm
 
 MEASURED_COLOUR, MODEL_COLOUR = (180, 180, 180), (240, 140, 40)
@@ -221,7 +222,7 @@ def compare_recording(path: Path, study, cmp: Comparison,
                              contacts=case.scenario.recording.contacts, stream=rec,
                              prefix=f"/cases/{case.name}/run")
 
-    with atomic_path(path, ".partial", keep_partial=True) as tmp:
+    with atomic_path(path, ".partial", keep_partial=True, verify=rrd_problem) as tmp:
         rec.set_sinks(rr.FileSink(str(tmp)), default_blueprint=compare_blueprint(study, cmp))
         try:
             rec.log("/summary/table", rr.TextDocument(table_markdown(cmp),
@@ -234,6 +235,6 @@ def compare_recording(path: Path, study, cmp: Comparison,
                 _log_case_series(rec, case.name, cmp, ensembles[case.name])
                 _log_residual_markers(rec, case, cmp)
             yield run_recorder
-            rec.flush()
+            flush_file_sink(rec)
         finally:
             rec.disconnect()

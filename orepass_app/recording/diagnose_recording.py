@@ -15,6 +15,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from .atomic import atomic_path
+from .rrd_whole import flush_file_sink, rrd_problem
 
 
 def verdict_markdown(result: dict) -> str:
@@ -37,7 +38,7 @@ def write_diagnose_recording(path: Path, result: dict) -> Path:
         rrb.Vertical(*[rrb.TimeSeriesView(origin=f"/search/{n}", name=f"{n}: search")
                        for n in names])), collapse_panels=True)
     rec = rr.RecordingStream("orepass", recording_id="diagnose")
-    with atomic_path(path, ".partial", keep_partial=True) as tmp:
+    with atomic_path(path, ".partial", keep_partial=True, verify=rrd_problem) as tmp:
         rec.set_sinks(rr.FileSink(str(tmp)), default_blueprint=blueprint)
         try:
             rec.log("/verdict", rr.TextDocument(verdict_markdown(result),
@@ -52,7 +53,7 @@ def write_diagnose_recording(path: Path, result: dict) -> Path:
                     for p, x in step["params"].items():
                         rec.log(f"/search/{c['effect']}/{p}", rr.Scalars(x))
                     k += 1
-            rec.flush()
+            flush_file_sink(rec)
         finally:
             rec.disconnect()
     return Path(path)

@@ -22,6 +22,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from .atomic import atomic_path
+from .rrd_whole import flush_file_sink, rrd_problem
 
 SHAPE_COLOURS = [(60, 120, 220), (230, 120, 30), (40, 170, 90), (200, 60, 160)]
 BAND_COLOURS = {"no flow": (220, 60, 60), "uncertain": (230, 160, 40), "flow": (60, 180, 90)}
@@ -99,7 +100,7 @@ def hangup_recording(path: Path, table: dict, with_run: bool) -> Iterator[Callab
     from .run_recording import RerunRecorder
 
     path = Path(path)
-    with atomic_path(path, ".partial", keep_partial=True) as tmp:
+    with atomic_path(path, ".partial", keep_partial=True, verify=rrd_problem) as tmp:
         rec = rr.RecordingStream("orepass", recording_id="hangup")
         rec.set_sinks(rr.FileSink(str(tmp)),
                       default_blueprint=hangup_blueprint(table, with_run))
@@ -110,6 +111,6 @@ def hangup_recording(path: Path, table: dict, with_run: bool) -> Iterator[Callab
             yield lambda sc: RerunRecorder(path, fps=sc.recording.fps,
                                            contacts=sc.recording.contacts, stream=rec,
                                            prefix="/arched_run")
-            rec.flush()
+            flush_file_sink(rec)
         finally:
             rec.disconnect()

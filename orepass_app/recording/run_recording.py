@@ -27,7 +27,6 @@ series entity (the samples gathered since the previous frame), whatever the part
 from __future__ import annotations
 
 import math
-import os
 import socket
 import warnings
 from pathlib import Path
@@ -43,6 +42,7 @@ except ImportError:                     # pragma: no cover - older or newer reru
     _finalize_files = None
 
 from ..errors import InputError
+from .rrd_whole import rrd_problem
 from .viewer_process import LOCALHOST, check_bind, serve_web_viewer, spawn_viewer, url_host
 from .viewer_process import stop as stop_process
 from ..engine.observers import DischargeCounter, Frame, ProbeSampler
@@ -56,8 +56,6 @@ ARCH_COLOUR = (230, 30, 30)
 VELOCITY_SCALE_S = 0.05                 # an arrow is the distance covered in 50 ms
 GRPC_PORT, WEB_PORT = 9876, 9090
 FLUSH_TIMEOUT_S = 30.0
-# rerun 0.41 ends a finalized .rrd with its footer, whose last bytes hold this marker
-FOOTER_MAGIC, FOOTER_TAIL = b"RRF2FOOT", 64
 # draw order in the 2D view (higher is drawn on top): force chains over the disks
 DRAW_WALLS, DRAW_PARTICLES, DRAW_CONTACTS, DRAW_VELOCITIES, DRAW_PROBES, DRAW_ARCH = (
     20.0, 30.0, 35.0, 36.0, 38.0, 40.0)
@@ -401,27 +399,11 @@ class RerunRecorder:
         self._stop_web()
 
     def file_problem(self) -> str | None:
-        """After `close()`: why the .rrd is not a whole recording, or None if it is.
-
-        rerun 0.41's FileSink writes on a thread of its own, and a failed write (a full disk,
-        `ulimit -f`) only reaches the log, never the Python caller. So the file is checked:
-        it must end with the footer rerun writes last, when the sink is finalized
-        (`RRF2FOOT` in the last bytes); a flush that failed is named too.
-        """
-        if not self._owned:
+        """After `close()`: why the .rrd is not a whole recording, or None if it is (the
+        footer check of rrd_whole.py; a flush that failed is named too)."""
+        if not self._owned or _finalize_files is None:
             return None
-        try:
-            size = self.path.stat().st_size
-            with self.path.open("rb") as fh:
-                fh.seek(max(0, size - FOOTER_TAIL))
-                tail = fh.read()
-        except OSError as exc:
-            return f"cannot be read back ({exc.strerror or exc})"
-        if _finalize_files is not None and FOOTER_MAGIC not in tail:
-            why = f"; rerun: {self.flush_error}" if self.flush_error else ""
-            return (f"incomplete: {size} bytes without rerun's footer "
-                    f"({_cause(self.path, size)}){why}")
-        return None
+        return rrd_problem(self.path, self.flush_error)
 
     def _stop_web(self) -> None:
         if self._web is not None:
@@ -433,26 +415,6 @@ class RerunRecorder:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def _cause(path: Path, size: int) -> str:
-    """The likely reason a file stopped at `size` bytes, told from outside (rerun's thread
-    keeps the OS error to its log): this process's file-size limit, a full disk, or either."""
-    try:
-        import resource
-
-        soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
-        if soft != resource.RLIM_INFINITY and size >= soft:
-            return f"File too large: the file-size limit (ulimit -f) is {soft} bytes"
-    except (ImportError, OSError, ValueError):
-        pass
-    try:
-        st = os.statvfs(path.parent)
-        if st.f_bavail * st.f_frsize < 1 << 20:
-            return "No space left on device"
-    except (AttributeError, OSError):
-        pass
-    return "a full disk, a quota or a file-size limit?"
 
 
 def summary_markdown(result) -> str:

@@ -205,6 +205,23 @@ def _stop(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=not any(p.is_alive() for p in procs), cancel_futures=True)
 
 
+def pool_map(fn: Callable, args: Sequence, workers: int) -> list:
+    """`[fn(a) for a in args]` on a process pool (in this process for one worker): for the
+    validation's own jobs (heaps, columns) that are not runs. A `with ProcessPoolExecutor`
+    block would wait for every queued job on Ctrl-C or SIGTERM; this stops at once."""
+    workers = max(1, min(workers, len(args)))
+    if workers == 1:
+        return [fn(a) for a in args]
+    pool = ProcessPoolExecutor(max_workers=workers)
+    try:
+        out = list(pool.map(fn, args))
+    except BaseException:
+        _stop(pool)
+        raise
+    pool.shutdown()
+    return out
+
+
 def check_reachable(settings: RunSettings) -> None:
     """With executor "dask", connect to the scheduler once and let go: an address nobody
     answers at is an InputError here, before a command deletes its earlier output, not after.

@@ -16,6 +16,7 @@ from ..errors import InputError
 from ..recording.atomic import atomic_path, prepare_out_dir, write_json_atomic, \
     write_text_atomic
 from ..recording.calibrate_recording import CalibrateRecorder
+from ..recording.rrd_whole import rrd_problem
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
 from .calibrate import calibrate, effect_params, material_params, split
@@ -38,7 +39,7 @@ def calibrate_study(study_ref: str | Path, measurements: str | Path | None, effe
         raise InputError("", "--effect", "nothing to fit: give --effect NAME (see "
                                          "`orepass effects`) or --free FIELD")
     check_reachable(settings)               # before calibrate.json goes, not after
-    prepare_out_dir(out_dir, "calibrate.json")
+    prepare_out_dir(out_dir, "calibrate.json", "calibrate.rrd")
     evaluate = Evaluator(study, meas, settings, seeds=seeds)
     best: dict = {}
 
@@ -51,7 +52,7 @@ def calibrate_study(study_ref: str | Path, measurements: str | Path | None, effe
                    f"{entry['score']:.3f} (best {best['score']:.3f})")
 
     rrd = out_dir / "calibrate.rrd"
-    with atomic_path(rrd, ".partial", keep_partial=True) as tmp:
+    with atomic_path(rrd, ".partial", keep_partial=True, verify=rrd_problem) as tmp:
         recorder = CalibrateRecorder(tmp, study, [p.label for p in params])
         try:
             result = calibrate(evaluate, params, max_evals=max_evals,

@@ -2,7 +2,8 @@
 
 With an output directory: DIR/compare.json and DIR/compare.rrd, the recording holding each
 case's representative run (its first seed, run again here into the recording: same seed, same
-result). A stale compare.json goes first, so one never passes for this comparison's.
+result). Stale ones go first, so they never pass for this comparison's; compare.json is written
+before the recording, so a recording that cannot be written (exit 74) leaves the numbers.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ def compare_study(study_ref: str | Path, measurements: str | Path | None,
     study, meas = load_study_and_measurements(study_ref, measurements)
     if out_dir is not None:
         check_reachable(settings)           # before compare.json goes, not after
-        prepare_out_dir(out_dir, "compare.json")
+        prepare_out_dir(out_dir, "compare.json", "compare.rrd")
     for notice in meas.notices:
         watch.notice(notice)
     failures: list = []
@@ -36,8 +37,8 @@ def compare_study(study_ref: str | Path, measurements: str | Path | None,
     cmp = compare(study, meas, ensembles)
     watch.ready(cmp)
     if out_dir is not None:
-        record_comparison(out_dir / "compare.rrd", study, cmp, ensembles)
-        write_json_atomic(out_dir / "compare.json", cmp.to_json_dict())
+        write_json_atomic(out_dir / "compare.json", cmp.to_json_dict())   # the numbers first:
+        record_comparison(out_dir / "compare.rrd", study, cmp, ensembles)  # a full disk keeps them
     return cmp
 
 

@@ -8,10 +8,11 @@ Schwarz 1978), which penalises every added parameter; a BIC difference under 2 i
 more than a bare mention" (Kass & Raftery 1995), so two candidates that close cannot be told
 apart on this study and the verdict says so.
 
-Verdicts: "nothing_missing" (the model without effects agrees within the noise, or no
-candidate earns its parameter), "explained" (the best candidate brings the score into the band
-an agreeing model reaches), "unexplained" (no candidate does: something outside the library
-is missing). A candidate that is a value rather than physics (wall_friction) is reported as
+Verdicts: "nothing_missing" (the model without effects agrees within the noise),
+"explained" (a candidate beats the baseline's BIC by at least 2, brings the score into the
+band an agreeing model reaches, fixes every failing line and sits inside its physical bounds:
+a fit at a bound is flagged, never an explanation), "unexplained" (no candidate does:
+something outside the library is missing). A candidate that is a value rather than physics (wall_friction) is reported as
 "nothing is missing, a value is off"; one that is a solver artefact (local_damping, offered
 only when asked for) as "matched only numerically".
 """
@@ -31,6 +32,8 @@ from ..effects import EffectSpec, get_effect
 GRID_POINTS = 5          # coarse grid per parameter (geometric from the bound when off = lo)
 REFINE_STEPS = 3         # golden-section steps between the best grid point's neighbours
 BIC_INDISTINCT = 2.0     # Kass & Raftery: a difference below 2 is not worth a mention
+BIC_MARGIN = 2.0         # ... so an explanation must beat the baseline by at least that
+BOUND_TOLERANCE = 0.02   # a fit within 2% of the range from a bound sits at the bound
 GOLDEN = (math.sqrt(5) - 1) / 2
 
 
@@ -49,6 +52,7 @@ class Candidate:
     leaves: list[int]                   # lines still failing
     breaks: list[int]                   # lines agreeing before, failing now
     path: list[dict] = field(default_factory=list)   # every evaluation: params, score
+    at_bound: list[str] = field(default_factory=list)  # parameters fitted at a bound
 
     def to_json_dict(self) -> dict:
         return asdict(self)
@@ -56,12 +60,15 @@ class Candidate:
 
 def _grid(p, n: int) -> list[float]:
     """Geometric from the bound away from `off` when the parameter acts over decades
-    (Param.acts_over_decades), linear on both sides of an inner `off`."""
+    (Param.acts_over_decades), linear on both sides of an inner `off`. `off` itself is left
+    out when it is a bound: the baseline has measured it already."""
     lo, hi, off = p.lo, p.hi, p.off
     if p.acts_over_decades:
         return [hi / 3 ** (n - 1 - i) for i in range(n)]
+    if off <= lo:
+        return [lo + (hi - lo) * (i + 1) / n for i in range(n)]
     if off >= hi:
-        return [lo + (hi - lo) * i / (n - 1) for i in range(n)]
+        return [lo + (hi - lo) * i / n for i in range(n)]
     left = list(np.linspace(lo, off, n // 2 + 1)[:-1])
     right = list(np.linspace(off, hi, n - n // 2 + 1)[1:])
     return [float(x) for x in left + right]
@@ -168,37 +175,72 @@ def diagnose(evaluate: Callable, candidates: list[str],
                              chi2=chi2_total(cmp), bic=b, evidence=-b / 2,
                              fixes=sorted(base_failing - failing),
                              leaves=sorted(base_failing & failing),
-                             breaks=sorted(failing - base_failing), path=path))
+                             breaks=sorted(failing - base_failing), path=path,
+                             at_bound=bounds_reached(name, params)))
         partial.setdefault("candidates", []).append(out[-1].to_json_dict())
     out.sort(key=lambda c: c.bic)
     return dict(baseline=baseline, candidates=[c.to_json_dict() for c in out],
                 verdict=verdict(baseline, out, band))
 
 
+def bounds_reached(name: str, params: dict[str, float]) -> list[str]:
+    """The parameters fitted at a physical bound (the one away from `off`, or either for an
+    inner `off`), within BOUND_TOLERANCE of the range: the data ask for more than the bounds
+    allow, so the effect at that value is not an explanation, only a direction."""
+    cls = get_effect(name)
+    out = []
+    for key, value in params.items():
+        p = cls.params[key]
+        far = [b for b in (p.lo, p.hi) if b != p.off]
+        if any(abs(value - b) <= BOUND_TOLERANCE * (p.hi - p.lo) for b in far):
+            out.append(key)
+    return out
+
+
+def _why_not(c: Candidate, baseline: dict, band: tuple[float, float]) -> str | None:
+    """Why candidate `c` does not explain the data (None if it does): each rule of verdict()."""
+    gain = baseline["bic"] - c.bic
+    if c.at_bound:
+        return (f"it needs more than its physical bounds allow ({', '.join(c.at_bound)} at the "
+                f"bound)")
+    if gain < BIC_MARGIN:
+        return (f"it improves the BIC by {gain:.1f}, under the {BIC_MARGIN:g} that earns a "
+                f"parameter")
+    if c.score is None or c.score > band[1]:
+        return f"its score {c.score:.2f} stays above the band (at most {band[1]:.2f})"
+    if c.leaves:
+        return (f"line(s) {', '.join(map(str, c.leaves))} of the measurement file still "
+                f"fail")
+    return None
+
+
 def verdict(baseline: dict, ranked: list[Candidate], band: tuple[float, float]) -> dict:
+    """"explained" needs all of: the best BIC by at least BIC_MARGIN below the baseline's
+    (noise alone moves a fit by less: Kass & Raftery's "positive" evidence), a score inside
+    the band, every failing line fixed, and no parameter at its physical bound. The first
+    candidate in BIC order that meets them all is the explanation; one ranked above it that
+    does not is named with its reason."""
     within = baseline["score"] is not None and baseline["score"] <= band[1] \
         and not baseline["failing"]
-    best = ranked[0] if ranked else None
-    if within or best is None or best.bic >= baseline["bic"]:
-        status = "nothing_missing" if within else "unexplained"
-        text = ("The model without added effects agrees with the measurements within their "
-                "noise: nothing is missing." if within else
-                "No candidate improves the fit enough to earn its parameters: what is missing "
-                "is outside the candidates offered.")
-        return dict(status=status, effect=None, params={}, indistinguishable=[], text=text)
-    similar = [c.effect for c in ranked[1:]
-               if c.bic - best.bic < BIC_INDISTINCT and c.score is not None
-               and c.score <= band[1]]
-    values = ", ".join(f"{k} = {v:.4g}" + (f" +- {best.uncertainty[k]:.2g}"
-                                            if math.isfinite(best.uncertainty.get(k, math.nan))
-                                            else "")
-                       for k, v in best.params.items())
-    if best.score is None or best.score > band[1]:
-        return dict(status="unexplained", effect=None, params={}, closest=best.effect,
-                    indistinguishable=[],
-                    text=f"No candidate brings the score into the noise band (best: "
-                         f"{best.effect} with {values}, score {best.score:.2f} against at most "
-                         f"{band[1]:.2f}): something outside the library is missing.")
+    if within:
+        return dict(status="nothing_missing", effect=None, params={}, indistinguishable=[],
+                    text="The model without added effects agrees with the measurements "
+                         "within their noise: nothing is missing.")
+    if not ranked:
+        return dict(status="unexplained", effect=None, params={}, indistinguishable=[],
+                    text="No candidate was tried: what is missing is outside the candidates "
+                         "offered.")
+    why = {c.effect: _why_not(c, baseline, band) for c in ranked}
+    fit = [c for c in ranked if why[c.effect] is None]
+    if not fit:
+        top = ranked[0]
+        return dict(status="unexplained", effect=None, params={}, closest=top.effect,
+                    at_bound=top.at_bound, indistinguishable=[],
+                    text=f"No candidate explains the measurements (best: {top.effect} with "
+                         f"{_values(top)}, score {_score(top)}: {why[top.effect]}): "
+                         f"something outside the library is missing.")
+    best = fit[0]
+    values = _values(best)
     if best.kind == "parameter":
         text = (f"Nothing is missing, a value is off: {best.effect} with {values} "
                 f"(score {baseline['score']:.2f} -> {best.score:.2f}).")
@@ -209,8 +251,24 @@ def verdict(baseline: dict, ranked: list[Candidate], band: tuple[float, float]) 
     else:
         text = (f"Missing: {best.effect} with {values} (score {baseline['score']:.2f} -> "
                 f"{best.score:.2f}).")
+    above = [c for c in ranked if c.bic < best.bic]
+    if above:
+        text += " Ranked above it but not an explanation: " + "; ".join(
+            f"{c.effect} ({why[c.effect]})" for c in above) + "."
+    similar = [c.effect for c in fit[1:] if c.bic - best.bic < BIC_INDISTINCT]
     if similar:
         text += (f" {best.effect} and {', '.join(similar)} cannot be told apart on this "
                  f"study (BIC within {BIC_INDISTINCT:g}): measure what separates them.")
     return dict(status="explained", effect=best.effect, params=best.params,
                 kind=best.kind, indistinguishable=similar, text=text)
+
+
+def _values(c: Candidate) -> str:
+    return ", ".join(f"{k} = {v:.4g}" + (f" +- {c.uncertainty[k]:.2g}"
+                                         if math.isfinite(c.uncertainty.get(k, math.nan))
+                                         else "")
+                     for k, v in c.params.items())
+
+
+def _score(c: Candidate) -> str:
+    return "none" if c.score is None else f"{c.score:.2f}"

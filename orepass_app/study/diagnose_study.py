@@ -34,7 +34,7 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                          f"available: {', '.join(sorted(available()))}")
     if out_dir is not None:
         check_reachable(settings)           # before diagnose.json goes, not after
-        prepare_out_dir(out_dir, "diagnose.json")
+        prepare_out_dir(out_dir, "diagnose.json", "diagnose.rrd")
     for notice in meas.notices:
         watch.notice(notice)
     evaluate = Evaluator(study, meas, settings, seeds=seeds)

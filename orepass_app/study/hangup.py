@@ -36,7 +36,7 @@ import numpy as np
 from ..engine.scenario import Scenario, load_scenario
 from ..errors import InputError
 from ..runs.executors import FailedRun, Job, run_jobs
-from ..recording.atomic import write_json_atomic
+from ..recording.atomic import prepare_out_dir, write_json_atomic
 from ..runs.settings import RunSettings
 from ..validation.clogging import (ALMOST_CERTAIN, HAMBLEY, HAMBLEY_SIZE_RATIO, PASS,
                                    pass_case, wilson_interval)
@@ -219,30 +219,30 @@ def hangup_chart(ratios: Sequence[float] = DEFAULT_RATIOS,
     """Run the chart and write OUT/<name>.png, OUT/<name>.json and (with `recording`)
     OUT/<name>.rrd: the curves as series and one arched run replayed (same seed, same run)."""
     t0 = time.perf_counter()
+    out = prepare_out_dir(Path(out_dir), f"{name}.json", f"{name}.png", f"{name}.rrd")
     table, jobs, results = run_hangup(ratios, seeds, angularities, settings=settings,
                                       on_done=on_done, base=base)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     png = out / f"{name}.png"
     plot_chart(table, png)
+    pick = representative_arched(jobs, results) if recording else None
+    shown = None if pick is None else jobs[pick]
+    if recording:
+        table["recorded_run"] = None if shown is None else dict(
+            scenario=shown.scenario.name, seed=shown.seed)
+    table["wall_time_s"] = round(time.perf_counter() - t0, 1)    # the runs and the plot
+    path = out / f"{name}.json"
+    write_json_atomic(path, table)      # the numbers first: a full disk keeps them
     rrd = None
     if recording:
         from ..engine.simulation import run
         from ..recording.hangup_recording import hangup_recording
 
-        pick = representative_arched(jobs, results)
-        shown = None if pick is None else jobs[pick]
-        table["recorded_run"] = None if shown is None else dict(
-            scenario=shown.scenario.name, seed=shown.seed)
         rrd = out / f"{name}.rrd"
         with hangup_recording(rrd, table, shown is not None) as recorder_for:
             if shown is not None:       # the same run again (same seed, same result), drawn
                 run(shown.scenario, shown.seed, recorder=recorder_for(shown.scenario))
-    wall = time.perf_counter() - t0
-    table["wall_time_s"] = round(wall, 1)
-    path = out / f"{name}.json"
-    write_json_atomic(path, table)
-    return HangupChart(table=table, png=png, json=path, rrd=rrd, wall_time_s=wall)
+    return HangupChart(table=table, png=png, json=path, rrd=rrd,
+                       wall_time_s=time.perf_counter() - t0)
 
 
 # -- the figure ---------------------------------------------------------------------------------

@@ -56,14 +56,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from ..engine.scenario import Scenario, load_scenario
 from ..runs.settings import RunSettings
-from ..runs.executors import FailedRun, Job, run_jobs
+from ..runs.executors import FailedRun, Job, pool_map, run_jobs
 from ..shipped import SCENARIO_DIR
 from ..study.hangup import (DEFAULT_RATIOS, hangup_chart, plot_chart, point, run_hangup,
                             shaped)
@@ -79,7 +78,8 @@ REPOSE_QUICK = ((0.0, ANGULARITY), (1,))
 REPOSE_FULL = ((0.0, 0.2, 0.4, 0.6, 0.8, 1.0), (1, 2, 3))
 REPOSE_MARGIN = 10.0                      # deg, see the module docstring
 HAMBLEY_QUICK_SEEDS = 2
-SILO_RATIOS = (4.0, 5.0, 6.0, 7.0)
+# D/d per shape: polygons still clogged 10 of 16 times at D/d 7, so their range goes on to 9
+SILO_RATIOS = {0.0: (4.0, 5.0, 6.0, 7.0), ANGULARITY: (4.0, 5.0, 6.0, 7.0, 8.0, 9.0)}
 SILO_SEEDS = 16
 JANSSEN_COUNTS = (150, 400, 800, 1500)
 JANSSEN_SEEDS = (1, 2)
@@ -175,8 +175,7 @@ def repose_checks(ctx: Context) -> tuple[list[CheckResult], dict]:
     angularities, seeds = REPOSE_QUICK if ctx.quick else REPOSE_FULL
     args = [(a, s) for a in sorted(angularities, reverse=True) for s in seeds]
     ctx.say(f"angular: {len(args)} drained heaps (angularity {angularities}, seeds {seeds})")
-    with ProcessPoolExecutor(max_workers=max(1, min(ctx.workers, len(args)))) as pool:
-        heaps = list(pool.map(_heap_job, args))
+    heaps = pool_map(_heap_job, args, ctx.workers)
     by_a = {a: [h["angle"] for h in heaps if h["angularity"] == a] for a in angularities}
     mean = [float(np.mean(by_a[a])) for a in angularities]
     sd = [float(np.std(by_a[a], ddof=1)) if len(by_a[a]) > 1 else None for a in angularities]
@@ -276,21 +275,21 @@ def silo_checks(ctx: Context) -> list[CheckResult]:
     shapes = (0.0, ANGULARITY)
     jobs, keys = [], []
     for a in sorted(shapes, reverse=True):
-        for q in sorted(SILO_RATIOS, reverse=True):
+        for q in sorted(SILO_RATIOS[a], reverse=True):
             sc = silo_case(shaped(silo, a), q)
             sc = dataclasses.replace(sc, name=f"{sc.name}_a{a:g}")
             for seed in range(1, SILO_SEEDS + 1):
                 jobs.append(Job(sc, seed))
                 keys.append((a, q))
     ctx.say(f"angular: silo clogging, {len(jobs)} runs (disks and a = {ANGULARITY:g}, "
-            f"D/d {SILO_RATIOS}, {SILO_SEEDS} seeds)")
+            f"D/d {SILO_RATIOS[0.0]} and {SILO_RATIOS[ANGULARITY]}, {SILO_SEEDS} seeds)")
     results = run_jobs(jobs, RunSettings(workers=ctx.workers))
     per: dict[float, list[dict]] = {}
     failed = {}
     for a in shapes:
         factor = mass_factor(shaped(silo, a).particles)
         rows = []
-        for q in SILO_RATIOS:
+        for q in SILO_RATIOS[a]:
             rs = [r for k, r in zip(keys, results) if k == (a, q)]
             ok = [r for r in rs if not isinstance(r, FailedRun)]
             failed[(a, q)] = len(rs) - len(ok)
@@ -298,24 +297,28 @@ def silo_checks(ctx: Context) -> list[CheckResult]:
             s["ratio"] = q
             rows.append(s)
         per[a] = rows
-    fits = {a: fit_thomas_durian(SILO_RATIOS, per[a]) for a in shapes}
-    d50 = {a: first_crossing(SILO_RATIOS, [np.nan if s["p"] is None else s["p"]
+    fits = {a: fit_thomas_durian(SILO_RATIOS[a], per[a]) for a in shapes}
+    d50 = {a: first_crossing(SILO_RATIOS[a], [np.nan if s["p"] is None else s["p"]
                                            for s in per[a]], 0.5, rising=False)
            for a in shapes}
-    d50_range = {a: (first_crossing(SILO_RATIOS, [s["ci95"][0] for s in per[a]], 0.5, False),
-                     first_crossing(SILO_RATIOS, [s["ci95"][1] for s in per[a]], 0.5, False))
+    d50_range = {a: (first_crossing(SILO_RATIOS[a], [s["ci95"][0] for s in per[a]], 0.5, False),
+                     first_crossing(SILO_RATIOS[a], [s["ci95"][1] for s in per[a]], 0.5, False))
                  for a in shapes}
     shift = None if None in d50.values() else d50[ANGULARITY] - d50[0.0]
     table = {f"{'disks' if a == 0 else f'a={a:g}'} D/d {s['ratio']:g}":
              dict(p=s["p"], ci95=[round(v, 3) for v in s["ci95"]], clogs=s["clogs"], n=s["n"],
                   mean_s=s["mean_s"], failed=failed[(a, s["ratio"])])
              for a in shapes for s in per[a]}
-    details = dict(t_obs_s=t_obs, ratios=list(SILO_RATIOS), seeds=SILO_SEEDS, table=table,
+    details = dict(t_obs_s=t_obs, ratios={f"{a:g}": list(SILO_RATIOS[a]) for a in shapes},
+                   seeds=SILO_SEEDS, table=table,
                    d50=d50, d50_from_wilson_bounds=d50_range, thomas_durian=fits,
                    per_ratio={f"{a:g}": per[a] for a in shapes})
     plot = _plot_silo(Path(ctx.out_dir) / "angular_silo.png", per, fits)
-    txt = "; ".join(f"D/d {s['ratio']:g}: disks {sd['clogs']}/{sd['n']}, polygons "
-                    f"{s['clogs']}/{s['n']}" for sd, s in zip(per[0.0], per[ANGULARITY]))
+    disks = {s["ratio"]: s for s in per[0.0]}
+    txt = "; ".join(f"D/d {s['ratio']:g}: "
+                    + (f"disks {disks[s['ratio']]['clogs']}/{disks[s['ratio']]['n']}, "
+                       if s["ratio"] in disks else "")
+                    + f"polygons {s['clogs']}/{s['n']}" for s in per[ANGULARITY])
 
     def fmt(x):
         return "not crossed" if x is None else f"{x:.2f}"

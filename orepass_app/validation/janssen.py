@@ -56,7 +56,6 @@ from __future__ import annotations
 
 import math
 import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, asdict
 from pathlib import Path
 
@@ -66,6 +65,7 @@ import pymunk
 from ..engine.scenario import Scenario, load_scenario
 from ..shipped import SCENARIO_DIR
 from ..engine.simulation import Simulation
+from ..runs.executors import pool_map
 from .base import CheckResult, Context
 from .plots import save_figure
 
@@ -220,11 +220,7 @@ def measure_columns(counts, seeds, lock_rotation: bool = False, workers: int = 1
     base = base or load_scenario(SCENARIO)
     jobs = sorted(((c, s, lock_rotation, base) for c in counts for s in seeds),
                   key=lambda j: (-j[0], j[1]))
-    if workers <= 1:
-        out = [_job(j) for j in jobs]
-    else:
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
-            out = list(pool.map(_job, jobs))
+    out = pool_map(_job, jobs, workers)
     return sorted(out, key=lambda c: (c.count, c.seed))
 
 

@@ -78,14 +78,13 @@ def _job(args):
 
 
 def run(ctx: Context) -> list[CheckResult]:
-    from concurrent.futures import ProcessPoolExecutor
+    from ..runs.executors import pool_map
 
     mus = [0.0, 0.1, 0.3] if ctx.quick else [0.0, 0.05, 0.1, 0.2, 0.3, 0.5]
     seeds = [1] if ctx.quick else [1, 2]
     args = [(m, s) for m in mus for s in seeds]
     ctx.say(f"repose: {len(args)} heaps")
-    with ProcessPoolExecutor(max_workers=ctx.workers) as pool:
-        angles = list(pool.map(_job, args))
+    angles = pool_map(_job, args, ctx.workers)
     by_mu = {m: float(np.mean([a for (mm, _), a in zip(args, angles) if mm == m])) for m in mus}
     curve = [by_mu[m] for m in mus]
     plot = line_plot(Path(ctx.out_dir) / "repose.png", mus, {"heap angle": curve},
