@@ -38,7 +38,7 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--effect": ["EFFECT", "bounds"], "--free": ["comma-separated", "friction_wall"],
                 "--max-evals": ["count", ">= 2"], "--no-cache": ["flag", "cache"],
                 "--executor": ["local", "dask"], "--address": ["tcp://", "scheduler"],
-                "--param": ["NAME=a:b:n", "material.friction_wall"],
+                "--param": ["NAME=FROM:TO:N", "material.friction_wall"],
                 "--ratios": ["D/d", "comma-separated", "[2, 12]"],
                 "--angularities": ["comma-separated", "[0, 1]"],
                 "--no-recording": ["flag"], "--bind": ["IP address", "127.0.0.1"]}
@@ -79,6 +79,22 @@ def test_every_option_help_says_its_unit():
             assert opt in OPTION_WORDS, f"`{name} {opt}` is new: add its unit words to the test"
             for word in OPTION_WORDS[opt]:
                 assert word in (param.help or ""), f"`{name} {opt}` help lacks {word!r}"
+
+
+def test_rendered_help_shows_what_the_source_says(orepass):
+    """Rich reads help text as markup: `:b:` became an emoji (sweep's `a:b:n`) and
+    `[[effects]]` a style tag (orepass effects printed "add under []"). The texts as printed."""
+    import re
+
+    emoji = re.compile("[\U0001F100-\U0001FAFF\u2600-\u27BF]")
+    from typer.testing import CliRunner
+
+    runner = CliRunner()
+    for name in typer.main.get_command(cli.app).commands:
+        res = runner.invoke(cli.app, [name, "--help"])
+        assert res.exit_code == 0 and not emoji.search(res.stdout), (name, res.stdout)
+    assert "NAME=FROM:TO:N" in _flat(runner.invoke(cli.app, ["sweep", "--help"]).stdout)
+    assert "add under [[effects]] in a scenario" in orepass("effects").stdout
 
 
 def test_scenarios_lists_shipped(orepass):

@@ -276,3 +276,15 @@ def test_many_small_residuals_in_one_direction_fail_as_a_whole(setup):
                if "velocity" in m.quantity else m for m in rows]
     cmp = compare(study, _roundtrip(d, study, shifted, "shift.csv"), model)
     assert cmp.score > cmp.band[1] and cmp.systematic and not cmp.agrees
+
+
+def test_one_seed_per_case_is_said_since_its_scatter_is_unknown():
+    """With one seed the model's spread is 0 and z ignores its chaotic scatter: a notice
+    names the cases, and none comes with two seeds or more."""
+    from orepass_app.study.measurements import one_seed_notice
+    from orepass_app.study.study_file import load_study
+
+    study = load_study("quick")
+    text = one_seed_notice(study, 1)
+    assert text and all(c.name in text for c in study.cases) and "--seeds 2" in text
+    assert one_seed_notice(study, 2) is None

@@ -31,7 +31,7 @@ def effects_cmd(
                                for cls in effects.values()], indent=2))
         return
     table = Table("effect", "parameter", "off", "bounds", "unit", "meaning",
-                  title="orepass effects (add under \\[[effects]] in a scenario or study)")
+                  title="orepass effects (add under \\[\\[effects]] in a scenario or study)")
     for cls in effects.values():
         for i, (k, p) in enumerate(cls.params.items()):
             table.add_row(cls.name if i == 0 else "", k, f"{p.off:g}", f"[{p.lo:g}, {p.hi:g}]",

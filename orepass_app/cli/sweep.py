@@ -1,4 +1,6 @@
-"""`orepass sweep STUDY --param NAME=a:b:n`: a what-if grid over the study's seeds."""
+"""`orepass sweep STUDY --param NAME=FROM:TO:N`: a what-if grid over the study's seeds.
+
+(Not `a:b:n` in help texts: rich renders `:b:` as an emoji.)"""
 
 from __future__ import annotations
 
@@ -42,7 +44,7 @@ def print_sweep(data: dict) -> None:
 @with_run_settings
 def sweep_cmd(
     study: StudyArg,
-    param: list[str] = typer.Option(..., "--param", help="NAME=a:b:n (n values from a to b; "
+    param: list[str] = typer.Option(..., "--param", help="NAME=FROM:TO:N (N values from FROM to TO; "
                                     "NAME is effect.param such as cohesion.gamma, or "
                                     "material.friction_wall); repeat for a grid."),
     seeds: Seeds = None,

@@ -21,7 +21,7 @@ from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
 from .calibrate import calibrate, effect_params, material_params, split
 from .evaluate import Evaluator
-from .measurements import load_study_and_measurements
+from .measurements import load_study_and_measurements, one_seed_notice
 from .study_file import study_toml
 from .watch import Interrupted, Watcher
 
@@ -40,6 +40,9 @@ def calibrate_study(study_ref: str | Path, measurements: str | Path | None, effe
                                          "`orepass effects`) or --free FIELD")
     check_reachable(settings)               # before calibrate.json goes, not after
     prepare_out_dir(out_dir, "calibrate.json", "calibrate.rrd")
+    notice = one_seed_notice(study, seeds)
+    if notice:
+        watch.notice(notice)
     evaluate = Evaluator(study, meas, settings, seeds=seeds)
     best: dict = {}
 

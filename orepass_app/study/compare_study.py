@@ -17,7 +17,7 @@ from ..runs.ensemble import run_study
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
 from .compare import Comparison, compare
-from .measurements import load_study_and_measurements
+from .measurements import load_study_and_measurements, one_seed_notice
 from .watch import Watcher
 
 
@@ -28,8 +28,9 @@ def compare_study(study_ref: str | Path, measurements: str | Path | None,
     if out_dir is not None:
         check_reachable(settings)           # before compare.json goes, not after
         prepare_out_dir(out_dir, "compare.json", "compare.rrd")
-    for notice in meas.notices:
-        watch.notice(notice)
+    for notice in [*meas.notices, one_seed_notice(study, seeds)]:
+        if notice:
+            watch.notice(notice)
     failures: list = []
     with watch.ensemble(study, seeds) as on_done:
         ensembles = run_study(study, settings, seeds=seeds, on_done=on_done, failures=failures)

@@ -17,7 +17,7 @@ from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
 from .diagnose import diagnose
 from .evaluate import Evaluator
-from .measurements import load_study_and_measurements
+from .measurements import load_study_and_measurements, one_seed_notice
 from .watch import Interrupted, Watcher
 
 
@@ -35,8 +35,9 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     if out_dir is not None:
         check_reachable(settings)           # before diagnose.json goes, not after
         prepare_out_dir(out_dir, "diagnose.json", "diagnose.rrd")
-    for notice in meas.notices:
-        watch.notice(notice)
+    for notice in [*meas.notices, one_seed_notice(study, seeds)]:
+        if notice:
+            watch.notice(notice)
     evaluate = Evaluator(study, meas, settings, seeds=seeds)
     steps = [0]
 

@@ -227,3 +227,15 @@ def load_study_and_measurements(study_ref: str | Path, measurements: str | Path 
         raise InputError(study.source, "study.measurements", "the study names no measurement "
                          "file: add measurements = \"FILE.csv\" or pass --measurements FILE")
     return study, load_measurements(path, study)
+
+
+def one_seed_notice(study, seeds: int | None) -> str | None:
+    """A case run on one seed has no measured scatter: its spread is 0 and every z leaves
+    out the model's own chaotic seed-to-seed variation (the DEM is chaotic), so a miss looks
+    more certain than it is. Said once, before the runs."""
+    single = [c.name for c in study.cases if len(study.seeds(c, seeds)) == 1]
+    if not single:
+        return None
+    return (f"one seed for {', '.join(single)}: the model's own seed-to-seed scatter is not "
+            f"measured there (taken as 0), so each z leaves it out and overstates a miss; "
+            f"--seeds 2 or more measures it")
