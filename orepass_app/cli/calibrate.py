@@ -7,6 +7,7 @@ from typing import Optional
 
 import typer
 
+from ..study.calibrate import score_text
 from ..study.calibrate_study import calibrate_study
 from .base import app, exit_codes, out
 from .options import MeasurementsFile, Seeds, StudyArg, comma_list, out_option, with_run_settings
@@ -50,9 +51,12 @@ def calibrate_cmd(
                                  out_dir=out_dir, seeds=seeds, max_evals=max_evals,
                                  watch=ConsoleWatcher())
     b, start = result["best"], result["start"]
+    worse = b["chi2"] > start["chi2"]
     out.print("calibrated: " + ", ".join(f"{lab} = {v:.4g}" for lab, v in b["values"].items())
-              + f"; score {start['score']:.3f} -> {b['score']:.3f} "
-                f"({len(result['history'])} evaluations, {result['runs']} runs)")
+              + f"; score {score_text(start)} -> {score_text(b)} "
+                f"({len(result['history'])} evaluations, {result['runs']} runs)"
+              + (f"; NOT better than the start: chi-square {start['chi2']:.1f} -> "
+                 f"{b['chi2']:.1f}" if worse else ""))
     toml_path = result["calibrated_study"]
     typer.echo(f"wrote {toml_path} (run `orepass compare {toml_path}`), "
                f"{out_dir / 'calibrate.json'}, {out_dir / 'calibrate.rrd'}", err=True)

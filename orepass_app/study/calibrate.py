@@ -115,7 +115,8 @@ def calibrate(evaluate: Callable, free: list[FreeParam], *, max_evals: int = 40,
         chi = chi2_total(cmp)
         history.append(dict(iteration=len(history), values={fp.label: v for fp, v
                                                             in zip(free, values)},
-                            score=cmp.score, chi2=chi))
+                            score=cmp.score, chi2=chi, scored=cmp.n_scored,
+                            values_measured=len(cmp.rows)))
         if on_iteration:
             on_iteration(len(history) - 1, history[-1], cmp)
         return chi
@@ -137,6 +138,17 @@ def calibrate(evaluate: Callable, free: list[FreeParam], *, max_evals: int = 40,
     return dict(best=best, luckiest=lucky, history=history, start=history[0],
                 free=[dict(label=fp.label, lo=fp.lo, hi=fp.hi, start=fp.start)
                       for fp in free])
+
+
+def score_text(entry: dict) -> str:
+    """An evaluation's score, saying when some measured values had no model value (an arch
+    where the data flow): the score then covers fewer values and can fall while the fit gets
+    worse; chi-square, the objective, counts each missing one as z = MISSING_Z."""
+    text = "none" if entry["score"] is None else f"{entry['score']:.3f}"
+    n, scored = entry.get("values_measured"), entry.get("scored")
+    if n is None or scored is None or scored == n:
+        return text
+    return f"{text} on {scored} of {n} values (chi-square {entry['chi2']:.1f})"
 
 
 def surrogate_minimum(free: list[FreeParam], history: list[dict]) -> list[float] | None:

@@ -19,7 +19,7 @@ from ..recording.calibrate_recording import CalibrateRecorder
 from ..recording.rrd_whole import rrd_problem
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
-from .calibrate import calibrate, effect_params, material_params, split
+from .calibrate import calibrate, effect_params, material_params, score_text, split
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
 from .study_file import study_toml
@@ -52,7 +52,7 @@ def calibrate_study(study_ref: str | Path, measurements: str | Path | None, effe
             best.update(entry)
         values = ", ".join(f"{lab} = {v:.4g}" for lab, v in entry["values"].items())
         watch.line(f"[iteration {k:3d}, {evaluate.runs} runs] {values}: score "
-                   f"{entry['score']:.3f} (best {best['score']:.3f})")
+                   f"{score_text(entry)} (best {score_text(best)})")
 
     rrd = out_dir / "calibrate.rrd"
     with atomic_path(rrd, ".partial", keep_partial=True, verify=rrd_problem) as tmp:

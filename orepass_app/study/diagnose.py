@@ -264,9 +264,12 @@ def verdict(baseline: dict, ranked: list[Candidate], band: tuple[float, float]) 
 
 
 def _values(c: Candidate) -> str:
+    """`k = v +- sigma`; no sigma where it is unknown (nan, or null read back from JSON)."""
+    def known(u) -> bool:
+        return isinstance(u, (int, float)) and math.isfinite(u)
+
     return ", ".join(f"{k} = {v:.4g}" + (f" +- {c.uncertainty[k]:.2g}"
-                                         if math.isfinite(c.uncertainty.get(k, math.nan))
-                                         else "")
+                                         if known(c.uncertainty.get(k)) else "")
                      for k, v in c.params.items())
 
 

@@ -37,7 +37,7 @@ arXiv:0710.1612, where pentagons form fewer arches than disks, and on shear stre
 The nearest published result is for ellipses: Tang & Behringer 2016, EPL 114:34002 (2D hopper,
 ellipses of aspect ratio 2 vs disks): "the alignment of contacting ellipses enhances the
 probability of forming stable arches". So the checks compare polygons with disks, run here on
-the same silo, ratios and seeds:
+the same silo and seeds (polygons over D/d 4-9, disks 4-7: polygons still clog at 7):
 - `angular.silo_shift`: D50, the D/d at which P(clog within t_obs) falls through 0.5
   (interpolated), polygons minus disks, must be > 0 (polygons clog at larger openings);
 - `angular.silo_thomas_durian`: the mean number of grains before a clog of the polygons grows
