@@ -156,3 +156,14 @@ def test_a_calibrated_study_moves_with_its_folder(tmp_path):
         assert dataclasses.replace(a.scenario, source="") == dataclasses.replace(b.scenario,
                                                                                  source="")
     assert load_measurements(again.measurements, again).rows
+
+
+def test_a_score_over_fewer_values_says_so():
+    """Seen on lopes2019: gravel 1 arched in its one seed, its velocity had no model value, and
+    the score fell (5.7 -> 4.6) while chi-square, the objective, rose (28 -> 43.6)."""
+    from orepass_app.study.calibrate import score_text
+
+    whole = dict(score=5.549, chi2=27.7, scored=5, values_measured=5)
+    short = dict(score=4.642, chi2=43.57, scored=4, values_measured=5)
+    assert score_text(whole) == "5.549"
+    assert score_text(short) == "4.642 on 4 of 5 values (chi-square 43.6)"
