@@ -85,6 +85,7 @@ def _cand(effect="e", **kw):
     (dict(bic=28.2, score=1.2), "under the 2"),             # dBIC 1.8: noise can do that
     (dict(at_bound=["p"]), "needs more than its physical bounds allow"),
     (dict(leaves=[4], fixes=[]), "line(s) 4"),              # in the band, a line still fails
+    (dict(score=None), "score none stays above the band"),  # no model value anywhere
 ])
 def test_a_candidate_that_breaks_one_rule_is_never_explained(change, reason):
     """The false alarm of the issue (4.62 -> 4.19, dBIC 0.2, c_d at its bound 1.5, the

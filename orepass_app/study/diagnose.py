@@ -207,7 +207,7 @@ def _why_not(c: Candidate, baseline: dict, band: tuple[float, float]) -> str | N
         return (f"it improves the BIC by {gain:.1f}, under the {BIC_MARGIN:g} that earns a "
                 f"parameter")
     if c.score is None or c.score > band[1]:
-        return f"its score {c.score:.2f} stays above the band (at most {band[1]:.2f})"
+        return f"its score {_score(c)} stays above the band (at most {band[1]:.2f})"
     if c.leaves:
         return (f"line(s) {', '.join(map(str, c.leaves))} of the measurement file still "
                 f"fail")
