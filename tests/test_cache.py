@@ -146,3 +146,23 @@ def test_sweep_bad_param_is_one_line(tmp_path, param, expected):
     path.write_text(STUDY)
     res = CliRunner().invoke(cli.app, ["sweep", str(path), "--param", param])
     assert res.exit_code == 2 and expected in res.output, res.output
+
+
+def test_the_cache_key_covers_the_code_that_decides_a_run_and_not_the_cli():
+    """Every package module the engine and the effects import is in the key's code digest
+    (a change there must invalidate cached runs); the CLI, the study layer and the recordings
+    are not (an edit of a help text threw away every cached run)."""
+    import ast
+
+    from orepass_app.runs.cache import result_code_files
+
+    root = Path(__file__).resolve().parent.parent / "orepass_app"
+    covered = {f.relative_to(root).as_posix() for f in result_code_files()}
+    for f in [*(root / "engine").glob("*.py"), *(root / "effects").glob("*.py")]:
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 2 and node.module:
+                mod = node.module.replace(".", "/")
+                assert f"{mod}.py" in covered or any(c.startswith(mod + "/") for c in covered), \
+                    f"{f.name} imports orepass_app.{node.module}, which the key leaves out"
+    assert "engine/simulation.py" in covered and "effects/grain_shape.py" in covered
+    assert not any(c.startswith(("cli/", "study/", "recording/")) for c in covered)

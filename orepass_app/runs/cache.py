@@ -53,14 +53,29 @@ def _file_digest(path: str) -> str:
 
 
 _CODE_DIGEST: list[str] = []
+# what decides a run's result: the engine, the effects, what they import from the package
+# (errors, paths, TOML, the shipped scenarios' folder) and the job runner. Not the CLI, the
+# study layer, the recordings or the docs: an edit there must not throw away every cached run.
+RESULT_CODE = ("engine", "effects", "errors.py", "paths.py", "tomlfile.py", "shipped.py",
+               "__init__.py", "runs/executors.py")
+
+
+def result_code_files() -> list[Path]:
+    root = Path(__file__).resolve().parent.parent      # the orepass_app package
+    files: list[Path] = []
+    for part in RESULT_CODE:
+        p = root / part
+        files += sorted(p.rglob("*.py")) if p.is_dir() else [p]
+    return files
 
 
 def code_digest() -> str:
-    """SHA-256 over orepass's own .py files (once per process)."""
+    """SHA-256 over the .py files that decide a run's result (RESULT_CODE; once per
+    process)."""
     if not _CODE_DIGEST:
         h = hashlib.sha256()
-        root = Path(__file__).resolve().parent.parent      # the whole orepass_app package
-        for f in sorted(root.rglob("*.py")):
+        root = Path(__file__).resolve().parent.parent
+        for f in result_code_files():
             h.update(str(f.relative_to(root)).encode() + b"\0" + f.read_bytes())
         _CODE_DIGEST.append(h.hexdigest())
     return _CODE_DIGEST[0]
