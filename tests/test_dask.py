@@ -146,14 +146,10 @@ def test_sigterm_stops_a_dask_compare_and_its_tasks(tmp_path, cluster):
     are cancelled on the cluster (nothing left queued or running for a command that is gone)."""
     from distributed import Client
 
-    study = tmp_path / "study.toml"
-    study.write_text(STUDY.replace("seeds = 3", "seeds = 12"))
+    from study_tools import study_with_measurements
+
+    study, meas = study_with_measurements(tmp_path, name="d", seeds=12, scenario="quick/coarse")
     env = dict(os.environ, OREPASS_CACHE_DIR=str(tmp_path / "c"))
-    meas = tmp_path / "m.csv"
-    synth = subprocess.run([sys.executable, "-m", "orepass_app.cli", "synth", study, "--seeds",
-                            "1", "--workers", "1", "--out", meas], capture_output=True,
-                           text=True, timeout=300, env=env)
-    assert synth.returncode == 0, synth.stderr
     proc = subprocess.Popen(
         [sys.executable, "-m", "orepass_app.cli", "compare", str(study), "--measurements",
          str(meas), "--executor", "dask", "--address", cluster.address, "--no-cache"],

@@ -79,35 +79,34 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
-STUDY = """[study]
-name = "term"
-seeds = 6
-[[cases]]
-name = "tiny"
-scenario = "test/tiny"
-"""
+def _wait_for_pool(proc, n: int = 2, seconds: float = 120) -> list[int]:
+    """The pids of the command's pool workers, once `n` of them run."""
+    deadline = time.monotonic() + seconds
+    workers: list[int] = []
+    while time.monotonic() < deadline and proc.poll() is None and len(workers) < n:
+        workers = _children(proc.pid)
+        time.sleep(0.2)
+    assert len(workers) >= n and proc.poll() is None, "no pool seen"
+    return workers
+
+
+def _kill_left(pids) -> None:
+    """Never leave a test's orphans running."""
+    for pid in pids:
+        if _alive(pid):
+            os.kill(pid, signal.SIGKILL)
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, EXIT_TERMINATED), (signal.SIGINT, 130)])
 def test_a_signal_stops_an_ensemble_and_its_workers(tmp_path, sig, code):
     """SIGTERM as Ctrl-C: the parent stops, its pool workers are terminated and reaped."""
-    study = tmp_path / "study.toml"
-    study.write_text(STUDY)
-    meas = tmp_path / "m.csv"
-    synth = subprocess.run([sys.executable, "-m", "orepass_app.cli", "synth", study, "--seeds",
-                            "1", "--workers", "1", "--out", meas], capture_output=True,
-                           text=True, timeout=300,
-                           env=dict(os.environ, OREPASS_CACHE_DIR=str(tmp_path / "c0")))
-    assert synth.returncode == 0, synth.stderr
+    from study_tools import study_with_measurements
+
+    study, meas = study_with_measurements(tmp_path, name="term", seeds=6)
     proc = _start("compare", study, "--measurements", meas, "--workers", "2", "--no-cache",
                   "--out", tmp_path / "cmp")
-    deadline = time.monotonic() + 120
-    workers: list[int] = []
-    while time.monotonic() < deadline and proc.poll() is None and len(workers) < 2:
-        workers = _children(proc.pid)
-        time.sleep(0.2)
-    assert len(workers) >= 2 and proc.poll() is None, "no pool seen; use more seeds"
+    workers = _wait_for_pool(proc)
     time.sleep(1.0)
     proc.send_signal(sig)
     try:
@@ -116,10 +115,8 @@ def test_a_signal_stops_an_ensemble_and_its_workers(tmp_path, sig, code):
         assert "Traceback" not in stdout + stderr, stderr
         time.sleep(1.0)
         assert [w for w in workers if _alive(w)] == [], "pool workers outlived the command"
-    finally:                            # never leave this test's orphans running
-        for w in [proc.pid, *workers]:
-            if _alive(w):
-                os.kill(w, signal.SIGKILL)
+    finally:
+        _kill_left([proc.pid, *workers])
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
@@ -129,12 +126,7 @@ def test_sigterm_stops_validate_at_once_with_its_workers(tmp_path):
     before the command could exit."""
     proc = _start("validate", "--quick", "--only", "repose", "--workers", "2", "--out",
                   tmp_path / "v")
-    deadline = time.monotonic() + 120
-    workers: list[int] = []
-    while time.monotonic() < deadline and proc.poll() is None and len(workers) < 2:
-        workers = _children(proc.pid)
-        time.sleep(0.2)
-    assert len(workers) >= 2 and proc.poll() is None, "no pool seen"
+    workers = _wait_for_pool(proc)
     time.sleep(1.0)
     t0 = time.monotonic()
     proc.send_signal(signal.SIGTERM)
@@ -147,6 +139,4 @@ def test_sigterm_stops_validate_at_once_with_its_workers(tmp_path):
         time.sleep(1.0)
         assert [w for w in workers if _alive(w)] == [], "pool workers outlived the command"
     finally:
-        for w in [proc.pid, *workers]:
-            if _alive(w):
-                os.kill(w, signal.SIGKILL)
+        _kill_left([proc.pid, *workers])

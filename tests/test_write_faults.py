@@ -127,13 +127,6 @@ def test_a_run_killed_mid_way_leaves_the_previous_recording_and_result(tmp_path,
     assert (out / "recording.rrd").read_bytes() == OLD_RECORDING
 
 
-COMPARE_STUDY = """[study]
-name = "limit"
-seeds = 1
-[[cases]]
-name = "tiny"
-scenario = "test/tiny"
-"""
 OLD_COMPARE_RRD = b"the previous comparison's recording\n"
 
 
@@ -143,18 +136,14 @@ def test_a_compare_recording_over_the_file_size_limit_is_an_error_and_the_table_
     limit, while compare.json (a few kB) can: exit 74 naming compare.rrd, compare.json whole,
     no compare.rrd (the earlier one is stale: it went first) and no .partial left. Before, a
     traceback, and compare.json, written after the recording, was lost."""
-    study = tmp_path / "study.toml"
-    study.write_text(COMPARE_STUDY)
-    meas = tmp_path / "m.csv"
+    from study_tools import CLI, study_with_measurements
+
+    study, meas = study_with_measurements(tmp_path, name="limit", seeds=1)
     env = dict(os.environ, OREPASS_CACHE_DIR=str(tmp_path / "cache"))
-    cli = [sys.executable, "-m", "orepass_app.cli"]
-    synth = subprocess.run([*cli, "synth", study, "--seeds", "1", "--workers", "1", "--out",
-                            meas], capture_output=True, text=True, timeout=300, env=env)
-    assert synth.returncode == 0, synth.stderr
     out = tmp_path / "cmp"
     out.mkdir()
     (out / "compare.rrd").write_bytes(OLD_COMPARE_RRD)
-    proc = subprocess.run([*cli, "compare", study, "--measurements", meas, "--workers", "1",
+    proc = subprocess.run([*CLI, "compare", study, "--measurements", meas, "--workers", "1",
                            "--out", out], capture_output=True, text=True, timeout=300, env=env,
                           preexec_fn=_limit(64 * 1024))
     assert proc.returncode == EXIT_OUTPUT, proc.stderr

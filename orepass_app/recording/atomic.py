@@ -81,8 +81,6 @@ def atomic_path(path: str | Path, suffix: str = ".tmp", *, keep_partial: bool = 
             tmp.unlink(missing_ok=True)
             raise OutputError(path, f"{problem}; removed, not renamed into place")
         os.replace(tmp, path)
-    except OutputError:
-        raise
     except BaseException:
         if not keep_partial:
             tmp.unlink(missing_ok=True)
