@@ -39,27 +39,33 @@ class OrepassApp(typer.Typer):
     """
 
     def __call__(self, *args, **kwargs):
-        kwargs["standalone_mode"] = False
         terminate.install()                       # SIGTERM: Ctrl-C's path, exit 143
+        try:
+            sys.exit(self._exit_code(*args, **kwargs))
+        finally:
+            terminate.uninstall()
+
+    def _exit_code(self, *args, **kwargs) -> int:
+        kwargs["standalone_mode"] = False
         warnings.showwarning = show_warning        # one line each, not file:line + source
         try:
             code = super().__call__(*args, **kwargs)
         except typer.TyperException as exc:       # click's exceptions, vendored by typer
             if type(exc).__name__ == "NoArgsIsHelpError":
                 typer.echo(exc.format_message())
-                sys.exit(0)
+                return 0
             ctx = getattr(exc, "ctx", None)
             where = f"{ctx.command_path}: " if ctx is not None else ""
             hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
             echo_error(f"{where}{exc.format_message()}{hint}")
-            sys.exit(getattr(exc, "exit_code", EXIT_INPUT))
+            return getattr(exc, "exit_code", EXIT_INPUT)
         except typer.Abort:
             echo_error("aborted")
-            sys.exit(1)
+            return 1
         except KeyboardInterrupt:
             code = EXIT_INTERRUPTED
         code = code if isinstance(code, int) else 0
-        sys.exit(terminate.exit_code(code, EXIT_INTERRUPTED))
+        return terminate.exit_code(code, EXIT_INTERRUPTED)
 
 
 app = OrepassApp(add_completion=False, no_args_is_help=True, pretty_exceptions_show_locals=False,

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 from ..engine.simulation import RunResult, run
+from . import interrupts
 from .settings import RunSettings
 
 
@@ -126,6 +127,7 @@ def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
             todo.append(i)
 
     def finished(i: int, result: RunResult) -> None:
+        interrupts.check()      # a Ctrl-C that Python dropped on its way stops us here
         if not isinstance(result, FailedRun) and not result.complete:
             # Ctrl-C reached the run (run() ends it early): the ensemble stops here too, and
             # the cut-short run is neither cached nor averaged
