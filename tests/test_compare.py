@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from collections import defaultdict
 
 import numpy as np
@@ -230,6 +231,27 @@ def test_extra_columns_are_ignored_with_a_notice(tmp_path):
     m = load_measurements(meas, load_study(study))
     assert len(m.rows) == 1 and m.rows[0].value == 0.0
     assert m.notices and "operator, note" in m.notices[0] and "ignored" in m.notices[0]
+
+
+def test_a_known_sigma_is_an_empty_n_and_has_no_t_tail(tmp_path):
+    """n empty: the sigma is an instrument's stated one, known, so z is the plain ratio once
+    the model's own spread is known too; an estimated sigma (n trials) has Student's heavier
+    tail, so the same residual is less surprising: its z is smaller."""
+    from orepass_app.study.compare import normal_equivalent_z
+
+    study, meas = _study_files(tmp_path)
+    meas.write_text("case,quantity,probe,time_s,value,sigma,n\n"
+                    "fine,flow_velocity,,,1.0,0.1,\n"
+                    "fine,discharge_rate,,,2.0,0.1,3\n")
+    known, estimated = load_measurements(meas, load_study(study)).rows
+    assert known.n is None and estimated.n == 3
+    assert normal_equivalent_z(0.4, 0.1, None, 0.0, 6) == pytest.approx(4.0)
+    # Welch with n - 1 = 2 degrees of freedom: t = 4 has p = 0.0286, the z of that tail 1.90
+    assert normal_equivalent_z(0.4, 0.1, 3, 0.0, 6) == pytest.approx(1.90, abs=0.01)
+    # and the model's standard error from 4 seeds keeps its own tail beside a known sigma
+    assert 2.0 < normal_equivalent_z(0.4, 0.1, None, 0.1, 4) < 0.4 / math.hypot(0.1, 0.1)
+    write_measurements(tmp_path / "again.csv", [known, estimated])
+    assert (tmp_path / "again.csv").read_text().splitlines()[1].endswith(",0.1,")
 
 
 @pytest.mark.parametrize("text, expected", [

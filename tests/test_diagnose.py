@@ -17,7 +17,8 @@ import pytest
 from typer.testing import CliRunner
 
 from orepass_app import cli
-from orepass_app.study.diagnose import Candidate, _grid, diagnose, verdict
+from orepass_app.study.diagnose import (GRID_POINTS, REFINE_STEPS, Candidate, _grid, diagnose,
+                                        verdict)
 from orepass_app.study.objective import MISSING_Z, chi2_total
 from orepass_app.effects import EffectSpec, Param, load_effects_module
 from orepass_app.runs.ensemble import run_study
@@ -174,3 +175,55 @@ def test_chi2_total_penalises_a_value_the_model_cannot_give(tmp_path):
     z0 = cmp.rows[0].z
     cmp.rows[0].z = None                       # as if the model had no value there
     assert chi2_total(cmp) == pytest.approx(before - z0 ** 2 + MISSING_Z ** 2)
+
+
+class _Landscape:
+    """A stand-in for the Evaluator: chi-square is a smooth bowl per candidate (no runs), and
+    every point asked for is logged, in order."""
+
+    def __init__(self):
+        self.asked: list[tuple] = []
+
+    def __call__(self, effects=()):
+        return self.many([(effects, None)])[0]
+
+    def one(self, effects):
+        from types import SimpleNamespace
+        self.asked.append(tuple(effects))
+        z = 3.0
+        for e in effects:
+            v = dict(e.values)
+            z = {"air_drag": 1.0 + abs(v.get("c_d", 0) - 0.7),
+                 "plate_friction": 0.5 + 40 * abs(v.get("mu_p", 0) - 0.02),
+                 "wall_friction": 2.0 + abs(v.get("scale", 1) - 0.8)}[e.name]
+        row = SimpleNamespace(z=z, agrees=z < 2, line=7)
+        return SimpleNamespace(score=z * z, rows=[row], n_scored=1)
+
+
+class _Batched(_Landscape):
+    def __init__(self):
+        super().__init__()
+        self.batches: list[int] = []
+
+    def many(self, models):
+        self.batches.append(len(models))
+        return [self.one(effects) for effects, _ in models]
+
+
+def test_candidates_searched_in_one_batch_fit_as_they_would_one_at_a_time():
+    """The lockstep search asks every candidate's next points as one batch; each candidate's
+    own points, their order and so its fit are those of searching it alone."""
+    names = ["air_drag", "plate_friction", "wall_friction"]
+    alone = {}
+    for n in names:
+        ev = _Batched()
+        alone[n] = (diagnose(ev, [n])["candidates"][0], ev.asked[1:])
+    ev = _Batched()
+    together = diagnose(ev, names)
+    for c in together["candidates"]:
+        fit, points = alone[c["effect"]]
+        assert c["params"] == fit["params"] and c["path"] == fit["path"]
+        assert [p for p in ev.asked if p and p[0].name == c["effect"]] == points
+    # the baseline, then rounds holding every candidate's points: the grids (5 each), ...
+    assert ev.batches[0] == 1 and ev.batches[1] == 3 * GRID_POINTS
+    assert len(ev.batches) <= 2 + REFINE_STEPS + 1

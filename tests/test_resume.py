@@ -11,6 +11,8 @@ import sys
 import time
 from pathlib import Path
 
+from orepass_app.study.diagnose import GRID_POINTS
+
 REPO = Path(__file__).resolve().parent.parent
 USER_EFFECT = REPO / "docs" / "examples" / "fluid_drag.py"
 STUDY = '[study]\nname = "r"\nseeds = 2\n[[cases]]\nname = "coarse"\nscenario = "quick/coarse"\n'
@@ -78,20 +80,24 @@ def test_interrupted_calibrate_resumes_to_the_uninterrupted_result(tmp_path):
     assert straight["best"]["score"] < straight["start"]["score"] / 2
 
 
-def test_interrupted_diagnose_keeps_the_candidates_it_finished(tmp_path):
+def test_interrupted_diagnose_keeps_each_candidates_search_so_far(tmp_path):
     study, meas = _synth_measurements(tmp_path)
     proc = _cli(["diagnose", study, "--measurements", meas, "--candidates",
                  "air_drag,fluid_drag", "--effects-module", USER_EFFECT, "--out",
                  tmp_path / "d"], tmp_path / "c1")
     t0 = time.time()
-    for line in proc.stderr:                  # air_drag is fitted first, then fluid_drag
-        if "] fluid_drag" in line:
+    grid = 0
+    for line in proc.stderr:        # both candidates' grids are one batch, then the refining
+        grid += "] air_drag" in line or "] fluid_drag" in line
+        if grid == 2 * GRID_POINTS:
             proc.send_signal(signal.SIGINT)
             break
         assert time.time() - t0 < 300
     assert proc.wait(timeout=120) == 130
     partial = json.loads((tmp_path / "d" / "diagnose.partial.json").read_text())
     assert partial["complete"] is False and partial["verdict"] is None
-    assert [c["effect"] for c in partial["candidates"]] == ["air_drag"]
     assert partial["baseline"]["failing"]
+    assert "candidates" not in partial              # none had finished its search
+    assert sorted(partial["searching"]) == ["air_drag", "fluid_drag"]
+    assert all(len(path) >= GRID_POINTS for path in partial["searching"].values())
     assert not (tmp_path / "d" / "diagnose.json").exists()

@@ -106,3 +106,33 @@ def test_quick_suite_verdicts_follow_from_their_numbers(tmp_path):
     failing = [f"{c['name']}: {c['measured']} not in {c['band']}" for c in engine
                if not c["passed"]]
     assert not failing, failing
+
+
+class _Stop(Exception):
+    pass
+
+
+# beverloo (a 28 s bed fill comes first) and angular (heaps first, and it reports a check
+# that raised as failed) take the same ctx.run_settings(); these three stop in seconds
+@pytest.mark.parametrize("check", ["convergence", "clogging", "table2"])
+def test_every_scenario_run_of_a_check_goes_through_the_validation_cache(check, tmp_path,
+                                                                          monkeypatch):
+    """So an interrupted `orepass validate` started again reuses its finished runs: each
+    check's runs reach run_jobs with the context's cache (stopped there, nothing is run)."""
+    import importlib
+
+    from orepass_app.runs.cache import RunCache
+
+    module = importlib.import_module(f"orepass_app.validation.{check}")
+    seen = []
+
+    def capture(jobs, settings, *args, **kwargs):
+        seen.append(settings)
+        raise _Stop
+
+    monkeypatch.setattr(module, "run_jobs", capture)
+    cache = RunCache(tmp_path / "cache")
+    ctx = Context(quick=True, out_dir=tmp_path, workers=1, cache=cache)
+    with pytest.raises(_Stop):
+        module.run(ctx)
+    assert seen and all(s.cache is cache and s.processes == 1 for s in seen)

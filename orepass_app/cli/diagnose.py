@@ -41,8 +41,9 @@ def print_diagnosis(result: dict) -> None:
 
 
 def interrupted(exc) -> str:
-    fitted = (f" ({exc.done} of {exc.total} candidates fitted, in diagnose.partial.json with "
-              f"--out)" if isinstance(exc, Interrupted) else "")
+    fitted = (f" ({exc.done} of {exc.total} candidates fitted; they and every search so far "
+              f"are in diagnose.partial.json with --out)" if isinstance(exc, Interrupted)
+              else "")
     return (f"interrupted: no verdict{fitted}; the finished runs are cached, so the same "
             f"command started again goes on where this one stopped")
 

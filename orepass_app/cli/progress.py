@@ -9,8 +9,9 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ..errors import printable
-from ..study.watch import Watcher
-from .base import echo_error, err
+from ..study.run_meter import PlainProgress, RunMeter, duration
+from ..study.watch import RunTrack, Watcher
+from .base import cell, echo_error, err
 
 
 class ConsoleWatcher(Watcher):
@@ -28,13 +29,35 @@ class ConsoleWatcher(Watcher):
         typer.echo(text, err=True)
 
     @contextmanager
-    def ensemble(self, study, seeds: int | None) -> Iterator[Callable]:
-        """One bar per case."""
+    def runs(self, total: int, label: str = "", cases: dict[str, int] | None = None
+             ) -> Iterator[RunTrack]:
+        """On a terminal, live bars: one per case and one over all runs with the time left;
+        in a log or a pipe, plain lines (a live bar there shows nothing until it ends)."""
+        meter = RunMeter(total)
+        if self.quiet:
+            yield RunTrack()
+            return
+        if not err.is_terminal:
+            yield RunTrack(on_run=PlainProgress(meter, lambda t: typer.echo(t, err=True),
+                                                printable(label)))
+            return
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                       TextColumn("{task.completed}/{task.total} runs"), TimeElapsedColumn(),
-                      console=err, disable=self.quiet) as bar:
-            tasks = {c.name: bar.add_task(c.name, total=seeds or c.seeds) for c in study.cases}
-            yield lambda case, done, total: bar.update(tasks[case], completed=done)
+                      TextColumn("{task.fields[meter]}"), console=err) as bar:
+            tasks = {c: bar.add_task(cell(c), total=n, meter="")
+                     for c, n in (cases or {}).items()}
+            whole = bar.add_task(cell(label or "runs"), total=total, meter="") \
+                if len(tasks) != 1 else next(iter(tasks.values()))
+
+            def on_run(result, cached: bool = False) -> None:
+                meter.add(result, cached)
+                eta = meter.eta()
+                bar.update(whole, completed=meter.done,
+                           meter="" if eta is None else f"about {duration(eta)} left")
+
+            yield RunTrack(on_done=lambda case, done, n: bar.update(tasks[case],
+                                                                    completed=done)
+                           if case in tasks else None, on_run=on_run)
 
     def failed_runs(self, failures: list) -> None:
         for f in failures:

@@ -23,8 +23,13 @@ def validate_cmd(
     only: Optional[str] = typer.Option(None, "--only", help="Check names, comma-separated "
                                        "(default: all; see the report for names)."),
     workers: Workers = 0,
+    no_cache: bool = typer.Option(False, "--no-cache", help="Run every scenario run again "
+                                  "instead of reusing finished ones from the run cache (flag; "
+                                  "an interrupted validation started again otherwise goes on "
+                                  "from its finished runs)."),
 ):
     """Validate the engine against published granular physics; exit 1 if any check fails."""
+    from ..runs.cache import RunCache
     from ..runs.settings import default_workers
     from ..validation.base import Context
     from ..validation.suite import CHECKS, OPTIONAL_CHECKS, validate
@@ -36,7 +41,8 @@ def validate_cmd(
             raise InputError("", "--only", f"unknown check(s) {', '.join(unknown)}; allowed: "
                                            f"{', '.join(CHECKS + OPTIONAL_CHECKS)}")
         ctx = Context(quick=quick, out_dir=out_dir, workers=workers or default_workers(),
-                      progress=lambda text: typer.echo(text, err=True))
+                      progress=lambda text: typer.echo(text, err=True),
+                      cache=None if no_cache else RunCache())
         results, paths = validate(ctx, names)
     n_fail = sum(not r.passed for r in results)
     typer.echo(f"{len(results) - n_fail} of {len(results)} checks pass, {n_fail} fail; report: "

@@ -106,15 +106,37 @@ class ProbeSampler:
             ps.solid.append(float(area[inside].sum() / (math.pi * self.radius ** 2)))
 
     def steady_speeds(self, steady_after: float, steady_fill: float) -> dict[int, dict]:
-        """Mean speed per probe after the start-up, while the probe is still filled."""
+        """Mean speed per probe after the start-up, while the probe is still filled, and
+        whether it was steady there: `rise` is the change of speed across that window (a
+        least-squares line) over the mean speed; beyond STEADY_RISE the mean is that of a
+        flow still speeding up (or slowing down), not a steady speed."""
         out = {}
         for ps in self.series:
             t, v, s = np.array(ps.t, float), np.array(ps.speed, float), np.array(ps.solid, float)
             full0 = s[0] if len(s) else 0.0
             ok = (t >= steady_after) & (s >= steady_fill * full0) & np.isfinite(v) & (full0 > 0)
-            out[ps.id] = dict(speed=float(v[ok].mean()) if ok.any() else None,
-                              samples=int(ok.sum()), solid_at_release=float(full0))
+            speed = float(v[ok].mean()) if ok.any() else None
+            rise = _rise(t[ok], v[ok])
+            out[ps.id] = dict(speed=speed, samples=int(ok.sum()), solid_at_release=float(full0),
+                              rise=rise, steady=None if rise is None else abs(rise) <= STEADY_RISE)
         return out
+
+
+# A speed that changes by more than this fraction of its mean across its steady window is
+# not steady (a 1 s window of a pass in free fall at 2 m/s would change by ~5 m/s)
+STEADY_RISE = 0.2
+
+
+def _rise(t: np.ndarray, v: np.ndarray) -> float | None:
+    """Change of speed across the window (slope x duration) relative to the mean speed; None
+    for fewer than 3 samples or a mean speed of about 0 (no flow to call steady or not)."""
+    if len(t) < 3 or t[-1] <= t[0]:
+        return None
+    mean = float(np.mean(v))
+    if abs(mean) < 1e-3:
+        return None
+    slope = float(np.polyfit(t, v, 1)[0])
+    return slope * float(t[-1] - t[0]) / mean
 
 
 class DischargeCounter:

@@ -72,6 +72,9 @@ class RunResult:
     probe_detail: dict[str, dict]
     discharge_rate: float | None     # kg/s over the steady part of the discharge
     geometry: dict
+    # every probe with a steady speed held it (no ramp beyond observers.STEADY_RISE across
+    # its window); None where no probe had a steady window
+    flow_steady: bool | None = None
     orepass_version: str = __version__
     series: dict = field(default_factory=dict, repr=False)
 
@@ -250,6 +253,7 @@ class Simulation:
             discharge_rate=steady_rate(self.discharge.t, self.discharge.cum_mass,
                                        ob.steady_after_s),
             geometry=geom.describe(),
+            flow_steady=_all_steady(steady),
             series=dict(probes={str(p.id): dict(t=p.t, speed=p.speed, solid=p.solid)
                                 for p in self.probes.series},
                         discharge=dict(t=self.discharge.t, mass=self.discharge.cum_mass),
@@ -280,6 +284,12 @@ def run(scenario, seed: int, *, recorder: Recorder | None = None,
     except KeyboardInterrupt:
         sim.end_reason = "interrupted"
     return sim.result()
+
+
+def _all_steady(steady: dict[int, dict]) -> bool | None:
+    flags = [v["steady"] for v in steady.values() if v["speed"] is not None
+             and v["steady"] is not None]
+    return all(flags) if flags else None
 
 
 def steady_rate(t, mass, after: float) -> float | None:

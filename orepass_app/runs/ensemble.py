@@ -1,4 +1,5 @@
-"""Run every case of a study over its seeds (one process pool for all cases).
+"""Run every case of a study over its seeds (one process pool for all cases), or of several
+studies in one batch.
 
 Results depend only on (scenario, seed), never on the worker or the order, so a pool run and a
 single-process run give identical numbers.
@@ -6,7 +7,7 @@ single-process run give identical numbers.
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Sequence
 
 from ..errors import PhysicsError
 from .executors import FailedRun, Job, run_jobs
@@ -15,7 +16,8 @@ from .settings import RunSettings
 
 def run_study(study, settings: RunSettings = RunSettings(), *, seeds: int | None = None,
               on_done: Callable[[str, int, int], None] | None = None,
-              failures: list | None = None) -> dict[str, list]:
+              failures: list | None = None,
+              on_run: Callable[[object, bool], None] | None = None) -> dict[str, list]:
     """{case name: [RunResult per seed]}; `seeds` overrides every case's count.
 
     `on_done(case, done, total)` is called as each run finishes (one progress bar per case).
@@ -23,28 +25,59 @@ def run_study(study, settings: RunSettings = RunSettings(), *, seeds: int | None
     out of its case and appended to `failures`; the rest of the study goes on. A case left
     with no run at all is a PhysicsError naming every failed seed.
     """
-    jobs, owner = [], []
-    for case in study.cases:
-        for seed in study.seeds(case, seeds):
-            jobs.append(Job(case.scenario, seed))
-            owner.append(case.name)
-    totals = {c.name: owner.count(c.name) for c in study.cases}
-    done = dict.fromkeys(totals, 0)
+    def per_case(_k: int, case: str, done: int, total: int) -> None:
+        if on_done:
+            on_done(case, done, total)
 
-    def progress(i: int, _result) -> None:
+    return run_studies([study], settings, seeds=seeds, on_done=per_case,
+                       failures=failures, on_run=on_run)[0]
+
+
+def run_studies(studies: Sequence, settings: RunSettings = RunSettings(), *,
+                seeds: int | None = None,
+                on_done: Callable[[int, str, int, int], None] | None = None,
+                failures: list | None = None,
+                on_run: Callable[[object, bool], None] | None = None
+                ) -> list[dict[str, list]]:
+    """`run_study` of several studies (the grid points of a diagnosis or a sweep) as one
+    batch: every run of every study goes to the pool at once, so no study waits for the
+    slowest run of the one before it. Results are those of `run_study` on each, in order.
+
+    `on_done(k, case, done, total)` counts the runs of case `case` of study k; `on_run(result,
+    cached)` is called with each finished run (the cache's first), for a progress line over
+    the batch.
+    """
+    jobs, owner = [], []
+    for k, study in enumerate(studies):
+        for case in study.cases:
+            for seed in study.seeds(case, seeds):
+                jobs.append(Job(case.scenario, seed))
+                owner.append((k, case.name))
+    totals = {key: owner.count(key) for key in set(owner)}
+    done = dict.fromkeys(totals, 0)
+    hits: set[int] = set()
+
+    def progress(i: int, result) -> None:
         done[owner[i]] += 1
         if on_done:
-            on_done(owner[i], done[owner[i]], totals[owner[i]])
+            on_done(*owner[i], done[owner[i]], totals[owner[i]])
+        if on_run:
+            on_run(result, i in hits)
 
-    results = run_jobs(jobs, settings, on_done=progress)
-    out: dict[str, list] = {c.name: [] for c in study.cases}
-    failed: dict[str, list] = {c.name: [] for c in study.cases}
-    for name, r in zip(owner, results):
-        (failed if isinstance(r, FailedRun) else out)[name].append(r)
-    if failures is not None:
-        failures.extend(r for v in failed.values() for r in v)
-    for name, runs in out.items():
-        if not runs:
-            raise PhysicsError(f"case {name}: every run failed: "
-                               + "; ".join(f"seed {f.seed}: {f.error}" for f in failed[name]))
+    results = run_jobs(jobs, settings, on_done=progress, cached=hits)
+    out = []
+    for k, study in enumerate(studies):
+        runs = {c.name: [] for c in study.cases}
+        failed = {c.name: [] for c in study.cases}
+        for (j, name), r in zip(owner, results):
+            if j == k:
+                (failed if isinstance(r, FailedRun) else runs)[name].append(r)
+        if failures is not None:
+            failures.extend(r for v in failed.values() for r in v)
+        for name, ok in runs.items():
+            if not ok:
+                raise PhysicsError(f"case {name}: every run failed: "
+                                   + "; ".join(f"seed {f.seed}: {f.error}"
+                                               for f in failed[name]))
+        out.append(runs)
     return out

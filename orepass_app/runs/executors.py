@@ -103,11 +103,13 @@ def _run_on_dask(jobs: Sequence[Job], todo: list[int], settings: RunSettings,
 
 
 def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
-             on_done: Callable[[int, RunResult], None] | None = None) -> list[RunResult]:
+             on_done: Callable[[int, RunResult], None] | None = None,
+             cached: set[int] | None = None) -> list[RunResult]:
     """Run every job as `settings` say; one worker runs in this process. Results come back in
     job order; `on_done(index, result)` is called as each job finishes (progress bars),
-    cached ones first. With a cache, finished runs are looked up before and stored as soon as
-    they finish, so an interrupted ensemble keeps what it did. The executor "dask" runs them
+    cached ones first (their indices are added to `cached`, if given, before). With a cache,
+    finished runs are looked up before and stored as soon as they finish, so an interrupted
+    ensemble keeps what it did. The executor "dask" runs them
     on the Dask distributed cluster at the settings' address instead of local processes: the
     same results, since a run depends only on its scenario and seed."""
     from .cache import job_key
@@ -121,6 +123,8 @@ def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
         hit = cache.get(keys[i]) if cache else None
         if hit is not None:
             results[i] = hit
+            if cached is not None:
+                cached.add(i)
             if on_done:
                 on_done(i, hit)
         else:
@@ -178,7 +182,8 @@ def _run_pool(jobs: Sequence[Job], todo: list[int], settings: RunSettings, finis
                                initargs=(settings.effect_modules,))
     done: set[int] = set()
     try:
-        futures = {pool.submit(_run_job, jobs[i]): i for i in todo}
+        futures = {pool.submit(_run_job, jobs[i]): i
+                   for i in sorted(todo, key=lambda i: -_expected_cost(jobs[i]))}
         for fut in as_completed(futures):
             try:
                 result = fut.result()
@@ -191,6 +196,14 @@ def _run_pool(jobs: Sequence[Job], todo: list[int], settings: RunSettings, finis
         raise
     pool.shutdown()
     return [i for i in todo if i not in done]
+
+
+def _expected_cost(job: Job) -> float:
+    """A run's cost, roughly: grains times simulated time (steps). The pool takes the dearest
+    first, so a batch does not end waiting for one long run that started last."""
+    sc = job.scenario
+    flow = sc.procedure.flow_time_s if job.flow_time is None else job.flow_time
+    return sc.particles.count * (sc.procedure.settle_max_s + flow) / sc.solver.dt_s
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:

@@ -51,15 +51,20 @@ def calibrate_study(study_ref: str | Path, measurements: str | Path | None, effe
         if not best or entry["chi2"] < best["chi2"]:
             best.update(entry)
         values = ", ".join(f"{lab} = {v:.4g}" for lab, v in entry["values"].items())
-        watch.line(f"[iteration {k:3d}, {evaluate.runs} runs] {values}: score "
+        watch.line(f"[iteration {k:3d} of at most {max_evals + 1}, {evaluate.runs} runs] "
+                   f"{values}: score "
                    f"{score_text(entry)} (best {score_text(best)})")
 
     rrd = out_dir / "calibrate.rrd"
     with atomic_path(rrd, ".partial", keep_partial=True, verify=rrd_problem) as tmp:
         recorder = CalibrateRecorder(tmp, study, [p.label for p in params])
         try:
-            result = calibrate(evaluate, params, max_evals=max_evals,
-                               on_iteration=on_iteration)
+            # the start, up to max_evals - 1 of scipy's, the response surface's minimum
+            with watch.runs((max_evals + 1) * evaluate.runs_per_model(),
+                            "calibrate, at most") as track:
+                evaluate.on_batch_run = track.on_run
+                result = calibrate(evaluate, params, max_evals=max_evals,
+                                   on_iteration=on_iteration)
         except KeyboardInterrupt:
             recorder.close("interrupted")
             raise Interrupted(partial=tmp) from None

@@ -42,7 +42,7 @@ class Row:
     time: float | None
     measured: float
     sigma: float
-    n: int
+    n: int | None            # trials behind sigma; None: a known sigma
     model: float | None
     model_spread: float       # sd over seeds
     model_se: float           # standard error of the ensemble mean
@@ -56,6 +56,8 @@ class Row:
     height_fraction: float | None
     line: int
     note: str = ""
+    ramp_seeds: int = 0       # seeds whose "steady" speed is the mean of a ramp
+    ramp: float | None = None   # their change of speed across the window, over its mean
 
     @property
     def direction(self) -> str:
@@ -106,12 +108,14 @@ def chi2_band(n: int, probability: float = BAND_PROBABILITY) -> tuple[float, flo
     return (float(chi2.ppf(a, n) / n), float(chi2.ppf(1 - a, n) / n))
 
 
-def normal_equivalent_z(residual: float, sigma: float, n: int, se: float, k: int) -> float:
+def normal_equivalent_z(residual: float, sigma: float, n: int | None, se: float,
+                        k: int) -> float:
     """residual / sqrt(sigma^2 + se^2), mapped through Student's t to the z of equal tail
     probability. Both variances are estimated: the file's sigma from its n trials, the
     ensemble's standard error from k seeds (a 6-seed sd is often off by 30%), so the raw ratio
-    has heavy tails; the Welch-Satterthwaite degrees of freedom say how heavy. A value from
-    one trial (n = 1) has a stated sigma, taken as known."""
+    has heavy tails; the Welch-Satterthwaite degrees of freedom say how heavy. A known sigma
+    (n None: the file left n empty) has no such tail, nor has one stated for a single trial
+    (n = 1, nothing to estimate a spread from)."""
     from scipy.stats import norm, t
 
     var = sigma ** 2 + se ** 2
@@ -119,7 +123,7 @@ def normal_equivalent_z(residual: float, sigma: float, n: int, se: float, k: int
         return math.copysign(math.inf, residual) if residual else 0.0
     ratio = residual / math.sqrt(var)
     terms = []
-    for v, dof in ((sigma ** 2, n - 1), (se ** 2, k - 1)):
+    for v, dof in ((sigma ** 2, 0 if n is None else n - 1), (se ** 2, k - 1)):
         if v > 0:
             terms.append(v ** 2 / dof if dof >= 1 else 0.0)
     if sum(terms) == 0:
@@ -156,6 +160,8 @@ def compare(study, measurements: Measurements, ensembles: dict[str, list]) -> Co
                  normal_equivalent_z(residual, m.sigma, m.n, ev.se, ev.valid))
             note = (f"{ev.total - ev.valid} of {ev.total} seeds gave no value "
                     f"({ev.why_missing})" if ev.valid < ev.total else "")
+            if ev.ramps:
+                note = "; ".join(x for x in (note, ramp_text(ev.ramps, ev.total, ev.ramp)) if x)
         rows.append(Row(
             case=m.case, quantity=m.quantity, probe=m.probe, time=m.time, measured=m.value,
             sigma=m.sigma, n=m.n, model=ev.mean, model_spread=ev.spread, model_se=ev.se,
@@ -163,7 +169,8 @@ def compare(study, measurements: Measurements, ensembles: dict[str, list]) -> Co
             agrees=z is not None and abs(z) <= Z_FAIL,
             phase=_phase(m.quantity, m.time, case.scenario.observe.steady_after_s),
             height=h[0] if h else None, height_fraction=h[1] if h else None, line=m.line,
-            note=note))
+            note=note, ramp_seeds=0 if ev.mean is None else ev.ramps,
+            ramp=None if ev.mean is None else ev.ramp))
     rows.sort(key=lambda r: (-(math.inf if r.z is None else abs(r.z)), r.line))
     scored = [r.z for r in rows if r.z is not None]
     score = float(np.mean(np.square(scored))) if scored else None
@@ -172,6 +179,14 @@ def compare(study, measurements: Measurements, ensembles: dict[str, list]) -> Co
                       failures=localise(rows, heights),
                       seeds={c: len(v) for c, v in ensembles.items()},
                       notices=list(measurements.notices))
+
+
+def ramp_text(ramps: int, seeds: int, ramp: float) -> str:
+    """The note of a steady-speed value that was no steady speed in the model."""
+    way = "speeding up" if ramp > 0 else "slowing down"
+    return (f"not steady in the model: its flow was still {way} across the window in {ramps} "
+            f"of {seeds} seeds (speed {100 * ramp:+.0f}% across it), so this is the mean of a "
+            f"ramp")
 
 
 def region_name(fractions: list[float], all_fractions: list[float]) -> str:
@@ -216,6 +231,11 @@ def localise(rows: list[Row], heights: dict[str, dict]) -> list[dict]:
                       f" on average{rel}; worst z = {worst.z:+.1f}")
         else:
             detail = members[0].note
+        ramped = [r for r in members if r.ramp_seeds]
+        if ramped:
+            detail += (f"; not steady in the model in {len(ramped)} of these (its flow still "
+                       f"{'speeding up' if np.mean([r.ramp for r in ramped]) > 0 else 'slowing down'}"
+                       f" across the window: a mean of a ramp)")
         sentence = (f"{case}: {LABELS[quantity]}{where} during {phase}: {direction} "
                     f"({len(members)} value{'s' if len(members) > 1 else ''}; {detail}).")
         if phase == "whole test":

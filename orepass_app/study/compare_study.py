@@ -32,8 +32,9 @@ def compare_study(study_ref: str | Path, measurements: str | Path | None,
         if notice:
             watch.notice(notice)
     failures: list = []
-    with watch.ensemble(study, seeds) as on_done:
-        ensembles = run_study(study, settings, seeds=seeds, on_done=on_done, failures=failures)
+    with watch.ensemble(study, seeds) as track:
+        ensembles = run_study(study, settings, seeds=seeds, on_done=track.on_done,
+                              failures=failures, on_run=track.on_run)
     watch.failed_runs(failures)
     cmp = compare(study, meas, ensembles)
     watch.ready(cmp)

@@ -91,55 +91,108 @@ def _uncertainty(us: list[float], chis: list[float], u_best: float, log: bool) -
 def fit_effect(name: str, evaluate: Callable, start: dict[str, float] | None = None,
                progress: Callable[[str], None] | None = None) -> tuple[dict, dict, list]:
     """Bracketing search per parameter (coordinate-wise for several); returns (params,
-    uncertainty, path)."""
-    cls = get_effect(name)
-    params = {k: p.off for k, p in cls.params.items()}
-    params.update(start or {})
-    path: list[dict] = []
-    sigma: dict[str, float] = {}
+    uncertainty, path). One candidate alone; `fit_effects` runs several as one batch."""
+    def many(models):
+        return [evaluate(effects) for effects, _ in models]
 
-    def chi(values: dict) -> float:
-        cmp = evaluate((EffectSpec.of(name, values),))
-        path.append(dict(params=dict(values), score=cmp.score, chi2=chi2_total(cmp)))
-        if progress:
-            progress(f"{name} {', '.join(f'{k}={v:.4g}' for k, v in values.items())}: "
-                     f"score {cmp.score:.2f}")
+    return fit_effects([name], many, progress=progress, starts={name: start or {}})[name]
+
+
+def planned_evaluations(name: str) -> int:
+    """At most this many evaluations fit candidate `name` (grid and refinement per parameter;
+    fewer where a refinement point repeats one already computed)."""
+    return len(get_effect(name).params) * (GRID_POINTS + 2 * REFINE_STEPS)
+
+
+def fit_effects(names: list[str], evaluate_many: Callable,
+                progress: Callable[[str], None] | None = None,
+                starts: dict[str, dict] | None = None,
+                searching: dict | None = None) -> dict[str, tuple[dict, dict, list]]:
+    """Every candidate's search in lockstep: the points all of them need next are evaluated
+    as one batch (`Evaluator.many`), so the pool (or a Dask cluster) always holds the whole
+    round, not one point's runs. Each search asks for the same points in the same order as
+    it would alone, so the fits are those of one candidate at a time. `searching`, if given,
+    holds each unfinished candidate's path so far (what an interrupt keeps)."""
+    searches = {n: _Search(n, (starts or {}).get(n)) for n in names}
+    asked = {n: s.steps.send(None) for n, s in searches.items()}     # the first grids
+    fitted: dict[str, tuple[dict, dict, list]] = {}
+    while asked:
+        order = [(n, values) for n, points in asked.items() for values in points]
+        cmps = evaluate_many([((EffectSpec.of(n, values),), None) for n, values in order])
+        answers: dict[str, list] = {n: [] for n in asked}
+        for (n, _), cmp in zip(order, cmps):
+            answers[n].append(cmp)
+        for n in list(asked):
+            try:
+                asked[n] = searches[n].steps.send(answers[n])
+            except StopIteration as done:
+                fitted[n] = done.value
+                del asked[n]
+            if searching is not None:
+                searching.pop(n, None)
+                if n in asked:
+                    searching[n] = list(searches[n].path)
+        if progress:                # after `searching` holds them: what a line shows is kept
+            for (n, values), cmp in zip(order, cmps):
+                progress(f"{n} {', '.join(f'{k}={v:.4g}' for k, v in values.items())}: "
+                         f"score {_score(cmp)}")
+    return fitted
+
+
+class _Search:
+    """One candidate's bracketing search. `steps` is a generator: it yields the list of
+    parameter sets it needs next, is sent their comparisons, and returns (params,
+    uncertainty, path). Per parameter (coordinate-wise for several): a coarse grid over the
+    bounds, then golden-section refinement between the best grid point's neighbours,
+    reusing every value already computed."""
+
+    def __init__(self, name: str, start: dict[str, float] | None):
+        self.name = name
+        self.path: list[dict] = []
+        self.steps = self._steps(start or {})
+
+    def _chi(self, values: dict, cmp: Comparison) -> float:
+        self.path.append(dict(params=dict(values), score=cmp.score, chi2=chi2_total(cmp)))
         return chi2_total(cmp)
 
-    for key, p in cls.params.items():
-        xs = _grid(p, GRID_POINTS)
-        trial = {x: chi({**params, key: x}) for x in xs}
-        i = int(np.argmin([trial[x] for x in xs]))
-        a = xs[i - 1] if i > 0 else (p.off if p.off < xs[0] else xs[0])
-        b = xs[i + 1] if i + 1 < len(xs) else xs[i]
-        log = p.acts_over_decades and a > 0
-        f = (lambda u: math.exp(u)) if log else (lambda u: u)
-        u_a, u_b = (math.log(a), math.log(b)) if log else (a, b)
-        # golden-section between the neighbours, reusing every value already computed
-        lo_u, hi_u = u_a, u_b
-        c, d = u_b - GOLDEN * (u_b - u_a), u_a + GOLDEN * (u_b - u_a)
-
-        def at(u: float) -> float:
-            x = f(u)
-            if x not in trial:
-                trial[x] = chi({**params, key: x})
-            return trial[x]
-
-        for _ in range(REFINE_STEPS):
-            fc, fd = at(c), at(d)
-            if fc < fd:
-                u_b, d = d, c
-                c = u_b - GOLDEN * (u_b - u_a)
-            else:
-                u_a, c = c, d
-                d = u_a + GOLDEN * (u_b - u_a)
-        best = min(trial, key=trial.get)
-        params[key] = float(best)
-        g = (lambda x: math.log(x)) if log else (lambda x: x)
-        near = [(g(x), v) for x, v in trial.items() if x > 0 or not log
-                if lo_u - 1e-12 <= g(x) <= hi_u + 1e-12]
-        sigma[key] = _uncertainty([u for u, _ in near], [v for _, v in near], g(best), log)
-    return params, sigma, path
+    def _steps(self, start: dict[str, float]):
+        cls = get_effect(self.name)
+        params = {k: p.off for k, p in cls.params.items()}
+        params.update(start)
+        sigma: dict[str, float] = {}
+        for key, p in cls.params.items():
+            xs = _grid(p, GRID_POINTS)
+            points = [{**params, key: x} for x in xs]
+            cmps = yield points
+            trial = {x: self._chi(v, c) for x, v, c in zip(xs, points, cmps)}
+            i = int(np.argmin([trial[x] for x in xs]))
+            a = xs[i - 1] if i > 0 else (p.off if p.off < xs[0] else xs[0])
+            b = xs[i + 1] if i + 1 < len(xs) else xs[i]
+            log = p.acts_over_decades and a > 0
+            f = (lambda u: math.exp(u)) if log else (lambda u: u)
+            u_a, u_b = (math.log(a), math.log(b)) if log else (a, b)
+            lo_u, hi_u = u_a, u_b
+            c, d = u_b - GOLDEN * (u_b - u_a), u_a + GOLDEN * (u_b - u_a)
+            for _ in range(REFINE_STEPS):
+                need = [x for x in dict.fromkeys((f(c), f(d))) if x not in trial]
+                if need:
+                    points = [{**params, key: x} for x in need]
+                    cmps = yield points
+                    trial.update({x: self._chi(v, cm) for x, v, cm in zip(need, points, cmps)})
+                if trial[f(c)] < trial[f(d)]:
+                    u_b, d = d, c
+                    c = u_b - GOLDEN * (u_b - u_a)
+                else:
+                    u_a, c = c, d
+                    d = u_a + GOLDEN * (u_b - u_a)
+            best = min(trial, key=trial.get)
+            params[key] = float(best)
+            g = (lambda x: math.log(x)) if log else (lambda x: x)
+            near = [(g(x), v) for x, v in trial.items() if x > 0 or not log
+                    if lo_u - 1e-12 <= g(x) <= hi_u + 1e-12]
+            sigma[key] = _uncertainty([u for u, _ in near], [v for _, v in near], g(best),
+                                      log)
+        return params, sigma, self.path
 
 
 def _lines(cmp: Comparison, agrees: bool) -> set[int]:
@@ -151,8 +204,10 @@ def diagnose(evaluate: Callable, candidates: list[str],
              partial: dict | None = None) -> dict:
     """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready).
 
-    `partial`, if given, is filled as the work goes (baseline, then each finished candidate),
-    so an interrupted diagnosis can still show what it has."""
+    `partial`, if given, is filled as the work goes (the baseline, each candidate's search
+    path so far under "searching", then the fitted candidates), so an interrupted diagnosis
+    can still show what it has. An `evaluate` with a `many` method (the Evaluator) gets each
+    round of every candidate's search as one batch."""
     partial = {} if partial is None else partial
     base = evaluate(())
     n = len(base.rows)
@@ -164,13 +219,16 @@ def diagnose(evaluate: Callable, candidates: list[str],
                     evidence=-bic(base, 0) / 2, values=n, band_99=list(band),
                     failing=sorted(base_failing))
     partial["baseline"] = baseline
-    for name in [] if agrees else candidates:      # nothing to explain: no fitting needed
-        cls = get_effect(name)
-        params, sigma, path = fit_effect(name, evaluate, progress=progress)
-        cmp = evaluate((EffectSpec.of(name, params),))
+    many = getattr(evaluate, "many", None) or (lambda models: [evaluate(e) for e, _ in models])
+    names = [] if agrees else candidates           # nothing to explain: no fitting needed
+    fits = fit_effects(names, many, progress=progress,
+                       searching=partial.setdefault("searching", {}))
+    finals = many([((EffectSpec.of(n, fits[n][0]),), None) for n in names])
+    for name, cmp in zip(names, finals):
+        params, sigma, path = fits[name]
         failing = _lines(cmp, False)
         b = bic(cmp, len(params))
-        out.append(Candidate(effect=name, kind=cls.kind(),
+        out.append(Candidate(effect=name, kind=get_effect(name).kind(),
                              params=params, uncertainty=sigma, score=cmp.score,
                              chi2=chi2_total(cmp), bic=b, evidence=-b / 2,
                              fixes=sorted(base_failing - failing),
@@ -273,5 +331,6 @@ def _values(c: Candidate) -> str:
                      for k, v in c.params.items())
 
 
-def _score(c: Candidate) -> str:
+def _score(c) -> str:
+    """A candidate's or a comparison's score, "none" where nothing was scored."""
     return "none" if c.score is None else f"{c.score:.2f}"

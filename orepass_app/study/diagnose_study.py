@@ -15,7 +15,7 @@ from ..recording.atomic import prepare_out_dir, write_json_atomic
 from ..recording.diagnose_recording import write_diagnose_recording
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
-from .diagnose import diagnose
+from .diagnose import diagnose, planned_evaluations
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
 from .watch import Interrupted, Watcher
@@ -39,15 +39,18 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
         if notice:
             watch.notice(notice)
     evaluate = Evaluator(study, meas, settings, seeds=seeds)
+    planned = 1 + sum(planned_evaluations(n) for n in names)     # the baseline, the searches
     steps = [0]
 
     def progress(text: str) -> None:
         steps[0] += 1
-        watch.line(f"[{steps[0]:3d}, {evaluate.runs} runs] {text}")
+        watch.line(f"[{steps[0]:3d} of at most {planned}, {evaluate.runs} runs] {text}")
 
     partial: dict = {}
     try:
-        result = diagnose(evaluate, names, progress=progress, partial=partial)
+        with watch.runs(planned * evaluate.runs_per_model(), "diagnose, at most") as track:
+            evaluate.on_batch_run = track.on_run
+            result = diagnose(evaluate, names, progress=progress, partial=partial)
     except KeyboardInterrupt:
         path = None if out_dir is None else out_dir / "diagnose.partial.json"
         if path is not None:

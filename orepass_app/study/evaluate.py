@@ -12,7 +12,7 @@ from typing import Callable, Sequence
 
 from ..effects import EffectSpec
 from .compare import Comparison, compare
-from ..runs.ensemble import run_study
+from ..runs.ensemble import run_studies
 from ..runs.settings import RunSettings
 
 
@@ -23,20 +23,45 @@ class Evaluator:
     settings: RunSettings = RunSettings()
     seeds: int | None = None
     on_run: Callable[[str, int, int], None] | None = None     # (case, done, total)
+    on_batch_run: Callable[[object, bool], None] | None = None   # (run, cached): progress
     cache: dict = field(default_factory=dict)
     failures: list = field(default_factory=list)   # executors.FailedRun of every evaluation
     runs: int = 0
 
     def __call__(self, effects: Sequence[EffectSpec] = (),
                  material: dict[str, float] | None = None) -> Comparison:
+        return self.many([(effects, material)])[0]
+
+    def many(self, models: Sequence[tuple[Sequence[EffectSpec], dict | None]]
+             ) -> list[Comparison]:
+        """The comparison of each (effects, material) model; the runs of every model not
+        evaluated before go to the pool as one batch (`run_studies`)."""
+        keys = [self._key(effects, material) for effects, material in models]
+        todo = list(dict.fromkeys(k for k in keys if k not in self.cache))
+        studies = [self._study(*k) for k in todo]
+        if todo:
+            batch = run_studies(studies, self.settings, seeds=self.seeds,
+                                on_done=self._on_done, failures=self.failures,
+                                on_run=self.on_batch_run)
+            for k, study, ensembles in zip(todo, studies, batch):
+                self.runs += sum(len(v) for v in ensembles.values())
+                self.cache[k] = compare(study, self.measurements, ensembles)
+        return [self.cache[k] for k in keys]
+
+    def runs_per_model(self) -> int:
+        """Runs one new model costs: every case over its seeds."""
+        return sum(len(self.study.seeds(c, self.seeds)) for c in self.study.cases)
+
+    @staticmethod
+    def _key(effects, material) -> tuple:
         key = tuple(sorted(effects))                # the same model, whatever the order
         mat = tuple(sorted((k, float(v)) for k, v in (material or {}).items()))
-        if (key, mat) not in self.cache:
-            study = self.study.with_effects(key) if key else self.study
-            if mat:
-                study = study.with_material(dict(mat))
-            ensembles = run_study(study, self.settings, seeds=self.seeds, on_done=self.on_run,
-                                  failures=self.failures)
-            self.runs += sum(len(v) for v in ensembles.values())
-            self.cache[(key, mat)] = compare(study, self.measurements, ensembles)
-        return self.cache[(key, mat)]
+        return key, mat
+
+    def _study(self, key: tuple, mat: tuple):
+        study = self.study.with_effects(key) if key else self.study
+        return study.with_material(dict(mat)) if mat else study
+
+    def _on_done(self, _k: int, case: str, done: int, total: int) -> None:
+        if self.on_run:
+            self.on_run(case, done, total)

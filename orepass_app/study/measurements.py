@@ -1,7 +1,9 @@
 """Measurement files: the tidy CSV contract (README, "Comparing with measurements"), loaded and
 checked against a study.
 
-One measured value a row: ``case, quantity, probe, time_s, value, sigma, n``. Lines starting
+One measured value a row: ``case, quantity, probe, time_s, value, sigma, n``. ``n`` is the
+number of trials the sigma was estimated from (their spread: Welch's t with n - 1 degrees of
+freedom), or empty when the sigma is known (an instrument's stated uncertainty: no t tail). Lines starting
 with ``#`` are comments (a file can carry its own assumptions). Columns a user added (a note,
 an operator) are kept out of the comparison with a notice. Every error names the file, the line,
 the column and what was expected.
@@ -53,7 +55,7 @@ class Measurement:
     time: float | None      # s since the gate opened
     value: float
     sigma: float
-    n: int
+    n: int | None           # trials the sigma was estimated from; None: the sigma is known
     line: int
 
     @property
@@ -131,11 +133,13 @@ def _row(where: str, rec: dict, study, probes_of: dict, line: int) -> Measuremen
         raise InputError(where, "column sigma", f"{sigma:g} must be > 0 (the one-sigma "
                          f"uncertainty of the value; give your best estimate, never 0)")
     n_text = rec["n"].strip()
+    if not n_text:          # no trial count: the sigma is known (an instrument's, stated)
+        return Measurement(case, qname, probe, time, value, sigma, None, line)
     try:
         n = int(n_text)
     except ValueError:
         raise InputError(where, "column n", f"'{n_text}' is not a trial count (an integer "
-                                            f">= 1)") from None
+                                            f">= 1, or empty for a known sigma)") from None
     if n < 1:
         raise InputError(where, "column n", f"{n} must be >= 1 (the number of trials behind "
                                             f"the value)")
@@ -214,7 +218,7 @@ def write_measurements(path: str | Path, rows, header_comment: str = "") -> None
         for m in rows:
             w.writerow([m.case, m.quantity, "" if m.probe is None else m.probe,
                         "" if m.time is None else f"{m.time:g}", f"{m.value:.6g}",
-                        f"{m.sigma:.6g}", m.n])
+                        f"{m.sigma:.6g}", "" if m.n is None else m.n])
 
 
 def load_study_and_measurements(study_ref: str | Path, measurements: str | Path | None):

@@ -48,6 +48,18 @@ def run_value(r, quantity: str, probe: int | None, time: float | None) -> tuple[
     raise ValueError(f"unknown quantity {quantity}")
 
 
+def run_ramp(r, quantity: str, probe: int | None) -> float | None:
+    """For a steady-speed value (flow_velocity): the change of speed across the run's window
+    over its mean when the flow was not steady there (the value is then the mean of a ramp),
+    else None. A run's flow_velocity over all probes takes the probe that changed most."""
+    if quantity != "flow_velocity" or r.arched:
+        return None
+    details = r.probe_detail.values() if probe is None else \
+        [r.probe_detail.get(str(probe), {})]
+    ramps = [d["rise"] for d in details if d.get("steady") is False]
+    return max(ramps, key=abs) if ramps else None
+
+
 @dataclass(frozen=True)
 class EnsembleValue:
     """The model's value over seeds: mean, spread (sd over seeds) and standard error."""
@@ -58,6 +70,8 @@ class EnsembleValue:
     valid: int           # seeds that gave a value
     total: int
     why_missing: str     # most common reason when some or all seeds gave none
+    ramps: int = 0       # seeds whose steady speed is the mean of a ramp (run_ramp)
+    ramp: float | None = None   # their mean change of speed across the window, over the mean
 
 
 def ensemble_value(results, quantity: str, probe: int | None,
@@ -70,6 +84,8 @@ def ensemble_value(results, quantity: str, probe: int | None,
     why = max(set(whys), key=whys.count) if whys else ""
     if not vals:
         return EnsembleValue(None, math.nan, math.nan, 0, total, why)
+    ramps = [x for x in (run_ramp(r, quantity, probe) for r in results) if x is not None]
+    ramp = dict(ramps=len(ramps), ramp=float(np.mean(ramps)) if ramps else None)
     x = np.asarray(vals, float)
     mean = float(x.mean())
     if quantity == "arched":
@@ -78,4 +94,5 @@ def ensemble_value(results, quantity: str, probe: int | None,
         return EnsembleValue(mean, float(x.std()), math.sqrt(p * (1 - p) / len(x)), len(x),
                              total, why)
     spread = float(x.std(ddof=1)) if len(x) > 1 else 0.0
-    return EnsembleValue(mean, spread, spread / math.sqrt(len(x)), len(x), total, why)
+    return EnsembleValue(mean, spread, spread / math.sqrt(len(x)), len(x), total, why,
+                         **ramp)

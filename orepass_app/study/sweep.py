@@ -124,9 +124,9 @@ def run_sweep(study_ref, axes: list[Axis], settings, *, seeds: int | None = None
                        + ", ".join(f"{n} = {v:g}" for n, v in point.items()))
             at_point = apply_point(study, axes, point)
             failures: list = []
-            with watch.ensemble(at_point, seeds) as on_done:
-                ens = run_study(at_point, settings, seeds=seeds, on_done=on_done,
-                                failures=failures)
+            with watch.ensemble(at_point, seeds) as track:
+                ens = run_study(at_point, settings, seeds=seeds, on_done=track.on_done,
+                                failures=failures, on_run=track.on_run)
             watch.failed_runs(failures)
             rows += [dict(point=point, case=c, **summarise(rs)) for c, rs in ens.items()]
     except KeyboardInterrupt:

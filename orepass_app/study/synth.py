@@ -97,9 +97,9 @@ def write_synthetic_measurements(study_ref, hidden: tuple, out_file: Path, setti
                                           f"measurement CSV to write (e.g. {path}/m.csv)")
     truth_model = dataclasses.replace(study.with_effects(hidden), first_seed=TRUTH_FIRST_SEED)
     failures: list = []
-    with watch.ensemble(truth_model, seeds) as on_done:
-        ensembles = run_study(truth_model, settings, seeds=seeds, on_done=on_done,
-                              failures=failures)
+    with watch.ensemble(truth_model, seeds) as track:
+        ensembles = run_study(truth_model, settings, seeds=seeds, on_done=track.on_done,
+                              failures=failures, on_run=track.on_run)
     watch.failed_runs(failures)
     rows = synthesize(study, ensembles, noise=noise, rng=np.random.default_rng(noise_seed))
     truth = dict(study=study.source, hidden=[dict(effect=h.name, params=h.values)

@@ -8,6 +8,7 @@ the library decides what happens and when, the interface only how it looks.
 from __future__ import annotations
 
 from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Callable, Iterator
 
 
@@ -19,15 +20,31 @@ class Watcher:
         """One step of a long search: an evaluation, an iteration, a grid point."""
 
     @contextmanager
-    def ensemble(self, study, seeds: int | None) -> Iterator[Callable | None]:
-        """Around the runs of one ensemble: yields on_done(case, done, total), or None."""
-        yield None
+    def runs(self, total: int, label: str = "", cases: dict[str, int] | None = None
+             ) -> Iterator["RunTrack"]:
+        """Around a batch of `total` runs (`cases`: runs per case, for a bar each): yields
+        the callbacks that run_study / run_studies / Evaluator take."""
+        yield RunTrack()
+
+    def ensemble(self, study, seeds: int | None):
+        """`runs` over one study's ensemble, a bar per case."""
+        cases = {c.name: len(study.seeds(c, seeds)) for c in study.cases}
+        return self.runs(sum(cases.values()), study.name, cases)
 
     def failed_runs(self, failures: list) -> None:
         """Runs that failed for a physics reason and were left out (executors.FailedRun)."""
 
     def ready(self, result) -> None:
         """The result is known; the output files are still being written."""
+
+
+@dataclass
+class RunTrack:
+    """What a Watcher follows a batch of runs by: `on_done(case, done, total)` per case and
+    `on_run(result, cached)` per run; None where it follows nothing."""
+
+    on_done: Callable[[str, int, int], None] | None = None
+    on_run: Callable[[object, bool], None] | None = None
 
 
 class Interrupted(KeyboardInterrupt):

@@ -61,7 +61,6 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.scenario import Scenario, load_scenario
-from ..runs.settings import RunSettings
 from ..runs.executors import FailedRun, Job, pool_map, run_jobs
 from ..shipped import SCENARIO_DIR
 from ..study.hangup import (DEFAULT_RATIOS, hangup_chart, plot_chart, point, run_hangup,
@@ -238,7 +237,7 @@ def hambley_checks(ctx: Context) -> list[CheckResult]:
         ctx.say(f"angular: Hambley, a = {ANGULARITY:g} polygons, "
                 f"{HAMBLEY_QUICK_SEEDS} seeds per D/d")
         table, _, _ = run_hangup(HAMBLEY_RATIOS, HAMBLEY_QUICK_SEEDS, (ANGULARITY,),
-                                 settings=RunSettings(workers=ctx.workers))
+                                 settings=ctx.run_settings())
         plot = plot_chart(table, out / "angular_hangup.png",
                           title="Hang-up chart (quick): short seed pass, angular grains")
     else:
@@ -246,7 +245,7 @@ def hambley_checks(ctx: Context) -> list[CheckResult]:
         ctx.say(f"angular: hang-up chart, disks and a = {ANGULARITY:g}, D/d {ratios}, "
                 f"{HAMBLEY_FULL_SEEDS} seeds")
         chart = hangup_chart(ratios, HAMBLEY_FULL_SEEDS, (0.0, ANGULARITY), out,
-                             RunSettings(workers=ctx.workers), name="angular_hangup")
+                             ctx.run_settings(), name="angular_hangup")
         table, plot = chart.table, chart.png.name
     results = []
     for q in HAMBLEY_RATIOS:
@@ -283,7 +282,7 @@ def silo_checks(ctx: Context) -> list[CheckResult]:
                 keys.append((a, q))
     ctx.say(f"angular: silo clogging, {len(jobs)} runs (disks and a = {ANGULARITY:g}, "
             f"D/d {SILO_RATIOS[0.0]} and {SILO_RATIOS[ANGULARITY]}, {SILO_SEEDS} seeds)")
-    results = run_jobs(jobs, RunSettings(workers=ctx.workers))
+    results = run_jobs(jobs, ctx.run_settings())
     per: dict[float, list[dict]] = {}
     failed = {}
     for a in shapes:

@@ -49,7 +49,15 @@ class Context:
     out_dir: Path
     workers: int = 2
     progress: object = None         # callable(str) for progress lines, or None
+    cache: object = None            # a runs.cache.RunCache: a validation run again reuses runs
     skipped: list = field(default_factory=list)   # (check, reason) of optional checks not run
+
+    def run_settings(self, workers: int | None = None):
+        """The settings of the checks' scenario runs: this context's pool and cache."""
+        from ..runs.settings import RunSettings
+
+        return RunSettings(workers=self.workers if workers is None else workers,
+                           cache=self.cache)
 
     def say(self, text: str) -> None:
         if self.progress:

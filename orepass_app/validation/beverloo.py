@@ -65,7 +65,6 @@ import numpy as np
 
 from ..engine.geometry import check_scenario_geometry, sizes_as_diameters
 from ..runs.executors import Job, run_jobs
-from ..runs.settings import RunSettings
 from ..engine.scenario import Scenario, load_scenario, mm
 from ..shipped import SCENARIO_DIR
 from .base import CheckResult, Context
@@ -256,16 +255,16 @@ def _jobs(base: Scenario, ratios, seeds, height_seeds) -> tuple[list[Job], list[
     return jobs, keys
 
 
-def _bed_density(sc: Scenario, seed: int, jobs: list[Job], workers: int):
+def _bed_density(sc: Scenario, seed: int, jobs: list[Job], settings):
     """Run the ensemble and, alongside it in one more process, measure the settled bed."""
-    if workers <= 1:
-        return measure_bed(sc, seed), run_jobs(jobs, RunSettings(workers=workers))
+    if settings.processes <= 1:
+        return measure_bed(sc, seed), run_jobs(jobs, settings)
     mpc = mp.get_context()
     queue = mpc.Queue()
     proc = mpc.Process(target=_bed_worker, args=(sc, seed, queue), daemon=True)
     proc.start()                     # before the pool, so that no thread exists at either fork
     try:
-        results = run_jobs(jobs, RunSettings(workers=workers))
+        results = run_jobs(jobs, settings)
         bed = queue.get(timeout=600)
     finally:
         proc.join(timeout=10)
@@ -285,7 +284,7 @@ def run(ctx: Context) -> list[CheckResult]:
     ctx.say(f"beverloo: {len(jobs)} silo runs ({len(ratios)} orifices x {len(seeds)} seeds + "
             f"fill heights) and one bed-density fill")
     bed, results = _bed_density(silo_case(base, HEIGHT_RATIO, FILL_WIDTHS), seeds[0], jobs,
-                                ctx.workers)
+                                ctx.run_settings())
     rho = bed["rho_2d"]
     t0, t1 = base.observe.steady_after_s, base.procedure.flow_time_s
     m_grain = mean_grain_mass(base)

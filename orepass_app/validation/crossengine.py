@@ -37,7 +37,6 @@ import numpy as np
 
 from ..engine.geometry import sizes_as_diameters
 from ..runs.executors import Job, run_jobs
-from ..runs.settings import RunSettings
 from ..engine.scenario import load_scenario
 from ..shipped import SCENARIO_DIR
 from .base import CheckResult, Context
@@ -152,7 +151,7 @@ def run(ctx: Context) -> list[CheckResult]:
         load[name] = [_load()]
         ctx.say(f"crossengine: {name}: {len(seeds)} runs in each engine")
         op = run_jobs([Job(sc, seed, flow_time=cap) for seed in seeds],
-                      RunSettings(workers=ctx.workers))
+                      ctx.run_settings())
         lm = le.run_lammps_jobs([le.LammpsJob(sc, seed, flow_time=cap) for seed in seeds],
                                 workers=ctx.workers)
         load[name].append(_load())

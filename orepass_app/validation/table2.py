@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from ..runs.executors import Job, run_jobs
-from ..runs.settings import RunSettings
 from ..engine.scenario import load_scenario
 from ..shipped import SCENARIO_DIR
 from .base import CheckResult, Context
@@ -37,7 +36,7 @@ def run(ctx: Context) -> list[CheckResult]:
                 jobs.append(Job(sc, seed, cap))
                 keys.append((variant, case))
     ctx.say(f"table 2: {len(jobs)} runs of the seed's pass")
-    results = run_jobs(jobs, RunSettings(workers=ctx.workers))
+    results = run_jobs(jobs, ctx.run_settings())
     by = {}
     for key, r in zip(keys, results):
         by.setdefault(key, []).append(r)

@@ -1,0 +1,177 @@
+"""How long the loop takes: diagnose and calibrate wall times, against the code before a change,
+on the same machine in one run, cold caches, with the verdicts of each.
+
+Each workload is run by the command line (a subprocess, so nothing is shared but the disk) once
+with this checkout and once with `--before REF` checked out in a temporary git worktree, each
+with a fresh run cache; the two alternate, so a change in the machine's load touches both. The
+measurements come from `orepass synth` (this checkout) and are the same file for both. The
+ratio that the issue's target is stated in is the diagnosis against one `compare` of the same
+study and seeds, timed the same way.
+
+    python benchmarks/loop_speed.py                                  # the default workloads
+    python benchmarks/loop_speed.py --workloads diagnose_quick --before d6b19e0
+    python benchmarks/loop_speed.py --report                         # print the table only
+
+Results go to benchmarks/results/loop_speed.json, one entry per (workload, code) as each one
+finishes: an interrupted benchmark started again skips what it has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _common import RESULTS, machine_info, write_json  # noqa: E402
+
+OUT = RESULTS / "loop_speed.json"
+QUICK_HIDDEN = "plate_friction:mu_p=0.01"
+
+# name -> (the study, the measurements' hidden effect, the command after `orepass`)
+WORKLOADS = {
+    "compare_quick": ("quick", QUICK_HIDDEN, ["compare", "quick", "--seeds", "{seeds}"]),
+    "diagnose_quick": ("quick", QUICK_HIDDEN,
+                       ["diagnose", "quick", "--seeds", "{seeds}", "--candidates",
+                        "{candidates}", "--out", "{out}"]),
+    "calibrate_quick": ("quick", QUICK_HIDDEN,
+                        ["calibrate", "quick", "--seeds", "{seeds}", "--effect",
+                         "plate_friction", "--max-evals", "12", "--out", "{out}"]),
+    "diagnose_lopes2019": ("lopes2019", None,
+                           ["diagnose", "lopes2019", "--seeds", "{seeds}", "--candidates",
+                            "{candidates}", "--out", "{out}"]),
+}
+
+
+def _cli(tree: Path, args: list[str], cache: Path, log: Path) -> tuple[float, int]:
+    env = dict(os.environ, PYTHONPATH=str(tree), OREPASS_CACHE_DIR=str(cache))
+    t0 = time.perf_counter()
+    with log.open("w") as f:
+        code = subprocess.run([sys.executable, "-m", "orepass_app.cli", *args], env=env,
+                              stdout=f, stderr=subprocess.STDOUT, cwd=tree).returncode
+    return time.perf_counter() - t0, code
+
+
+def _outcome(out: Path) -> dict:
+    """The verdict (diagnose) or the fit (calibrate) the command wrote."""
+    if (out / "diagnose.json").exists():
+        d = json.loads((out / "diagnose.json").read_text())
+        v = d["verdict"]
+        return dict(verdict=v["status"], effect=v.get("effect"), params=v.get("params"),
+                    runs=d.get("runs"))
+    if (out / "calibrate.json").exists():
+        d = json.loads((out / "calibrate.json").read_text())
+        return dict(best=d["best"]["values"], score=d["best"]["score"], runs=d.get("runs"))
+    return {}
+
+
+def _worktree(ref: str, where: Path) -> Path:
+    subprocess.run(["git", "worktree", "add", "--detach", "-f", str(where), ref], cwd=ROOT,
+                   check=True, capture_output=True)
+    return where
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--before", default="d6b19e0",
+                    help="the code to compare with (a git ref; default: main before issue 16's "
+                         "batching)")
+    ap.add_argument("--workloads", default="compare_quick,diagnose_quick",
+                    help=f"comma-separated, from {', '.join(WORKLOADS)}")
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--candidates", default="plate_friction,air_drag")
+    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--report", action="store_true")
+    a = ap.parse_args()
+    data = json.loads(a.out.read_text()) if a.out.exists() else dict(entries=[])
+    if not a.report:
+        run(a, data)
+    report(data)
+
+
+def run(a, data: dict) -> None:
+    names = [w for w in a.workloads.split(",") if w]
+    unknown = [w for w in names if w not in WORKLOADS]
+    if unknown:
+        sys.exit(f"--workloads: unknown {', '.join(unknown)}; allowed: {', '.join(WORKLOADS)}")
+    config = dict(seeds=a.seeds, candidates=a.candidates, before=a.before)
+    done = {(e["workload"], e["code"]) for e in data["entries"] if e["config"] == config}
+    with tempfile.TemporaryDirectory(prefix="loop-speed-") as tmp:
+        tmp = Path(tmp)
+        trees = {"after": ROOT, "before": _worktree(a.before, tmp / "before")}
+        try:
+            for name in names:
+                study, hidden, template = WORKLOADS[name]
+                meas = _measurements(study, hidden, tmp) if hidden else None
+                for code in ("before", "after"):
+                    if (name, code) in done:
+                        continue
+                    out = tmp / f"{name}-{code}"
+                    args = [x.format(seeds=a.seeds, candidates=a.candidates, out=out)
+                            for x in template]
+                    if meas is not None:
+                        args += ["--measurements", str(meas)]
+                    print(f"{name} ({code}): orepass {' '.join(args)}", flush=True)
+                    wall, rc = _cli(trees[code], args, tmp / f"cache-{name}-{code}",
+                                    tmp / f"{name}-{code}.log")
+                    entry = dict(workload=name, code=code, config=config, wall_s=wall,
+                                 exit=rc, **_outcome(out), machine=machine_info())
+                    print(f"  {wall:.0f} s, exit {rc}: {_outcome(out)}", flush=True)
+                    data["entries"].append(entry)
+                    write_json(a.out, data)
+        finally:
+            subprocess.run(["git", "worktree", "remove", "--force", str(trees["before"])],
+                           cwd=ROOT, capture_output=True)
+
+
+def _measurements(study: str, hidden: str, tmp: Path) -> Path:
+    """This checkout's synth of the study with `hidden`, 2% noise, 4 truth seeds (cached
+    across workloads of one benchmark run)."""
+    path = tmp / f"{study}-m.csv"
+    if not path.exists():
+        subprocess.run([sys.executable, "-m", "orepass_app.cli", "synth", study, "--hide",
+                        hidden, "--noise", "0.02", "--seeds", "4", "--out", str(path)],
+                       env=dict(os.environ, OREPASS_CACHE_DIR=str(tmp / "cache-synth")),
+                       check=True, capture_output=True, cwd=ROOT)
+    return path
+
+
+def _outcome_text(e: dict | None) -> str:
+    if e is None:
+        return "-"
+    if "verdict" in e:
+        return f"{e['verdict']} {e.get('effect') or ''} {e.get('params') or ''}".strip()
+    if "best" in e:
+        return f"{e['best']} score {e['score']:.3g}"
+    return f"exit {e['exit']}"
+
+
+def report(data: dict) -> None:
+    rows: dict[tuple, dict] = {}
+    for e in data["entries"]:                   # the latest entry of each wins
+        rows[(e["workload"], json.dumps(e["config"], sort_keys=True), e["code"])] = e
+    print("| workload | seeds, candidates | before (s) | after (s) | after / before | "
+          "outcome before | outcome after |")
+    print("|---|---|---|---|---|---|---|")
+    for w, cfg in dict.fromkeys((w, cfg) for w, cfg, _ in rows):
+        b, a = rows.get((w, cfg, "before")), rows.get((w, cfg, "after"))
+        c = json.loads(cfg)
+        wall = [f"{e['wall_s']:.0f}" if e else "-" for e in (b, a)]
+        ratio = f"{a['wall_s'] / b['wall_s']:.2f}" if a and b else "-"
+        print(f"| {w} | {c['seeds']}, {c['candidates']} | {wall[0]} | {wall[1]} | {ratio} | "
+              f"{_outcome_text(b)} | {_outcome_text(a)} |")
+    for (w, cfg, code), d in rows.items():
+        base = rows.get(("compare_quick", cfg, code))
+        if w == "diagnose_quick" and base:
+            print(f"diagnose quick / compare quick ({code}): {d['wall_s'] / base['wall_s']:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
