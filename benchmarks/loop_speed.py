@@ -2,7 +2,8 @@
 on the same machine in one run, cold caches, with the verdicts of each.
 
 Each workload is run by the command line (a subprocess, so nothing is shared but the disk) once
-with this checkout and once with `--before REF` checked out in a temporary git worktree, each
+with `--after REF` (default HEAD) and once with `--before REF`, each checked out in a temporary
+git worktree, each
 with a fresh run cache; the two alternate, so a change in the machine's load touches both. The
 measurements come from `orepass synth` (this checkout) and are the same file for both. The
 ratio that the issue's target is stated in is the diagnosis against one `compare` of the same
@@ -83,6 +84,9 @@ def main() -> None:
     ap.add_argument("--before", default="d6b19e0",
                     help="the code to compare with (a git ref; default: main before issue 16's "
                          "batching)")
+    ap.add_argument("--after", default="HEAD",
+                    help="the code measured (a git ref, checked out apart like --before, so "
+                         "edits in the working tree do not reach a running benchmark)")
     ap.add_argument("--workloads", default="compare_quick,diagnose_quick",
                     help=f"comma-separated, from {', '.join(WORKLOADS)}")
     ap.add_argument("--seeds", type=int, default=2)
@@ -101,15 +105,18 @@ def run(a, data: dict) -> None:
     unknown = [w for w in names if w not in WORKLOADS]
     if unknown:
         sys.exit(f"--workloads: unknown {', '.join(unknown)}; allowed: {', '.join(WORKLOADS)}")
-    config = dict(seeds=a.seeds, candidates=a.candidates, before=a.before)
+    after = subprocess.run(["git", "rev-parse", "--short", a.after], cwd=ROOT, check=True,
+                           capture_output=True, text=True).stdout.strip()
+    config = dict(seeds=a.seeds, candidates=a.candidates, before=a.before, after=after)
     done = {(e["workload"], e["code"]) for e in data["entries"] if e["config"] == config}
     with tempfile.TemporaryDirectory(prefix="loop-speed-") as tmp:
         tmp = Path(tmp)
-        trees = {"after": ROOT, "before": _worktree(a.before, tmp / "before")}
+        trees = {"after": _worktree(after, tmp / "after"),
+                 "before": _worktree(a.before, tmp / "before")}
         try:
             for name in names:
                 study, hidden, template = WORKLOADS[name]
-                meas = _measurements(study, hidden, tmp) if hidden else None
+                meas = _measurements(trees["after"], study, hidden, tmp) if hidden else None
                 for code in ("before", "after"):
                     if (name, code) in done:
                         continue
@@ -127,19 +134,21 @@ def run(a, data: dict) -> None:
                     data["entries"].append(entry)
                     write_json(a.out, data)
         finally:
-            subprocess.run(["git", "worktree", "remove", "--force", str(trees["before"])],
-                           cwd=ROOT, capture_output=True)
+            for tree in trees.values():
+                subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT,
+                               capture_output=True)
 
 
-def _measurements(study: str, hidden: str, tmp: Path) -> Path:
-    """This checkout's synth of the study with `hidden`, 2% noise, 4 truth seeds (cached
-    across workloads of one benchmark run)."""
+def _measurements(tree: Path, study: str, hidden: str, tmp: Path) -> Path:
+    """The measured code's synth of the study with `hidden`, 2% noise, 4 truth seeds (made
+    once per benchmark run, for every workload of the study)."""
     path = tmp / f"{study}-m.csv"
     if not path.exists():
         subprocess.run([sys.executable, "-m", "orepass_app.cli", "synth", study, "--hide",
                         hidden, "--noise", "0.02", "--seeds", "4", "--out", str(path)],
-                       env=dict(os.environ, OREPASS_CACHE_DIR=str(tmp / "cache-synth")),
-                       check=True, capture_output=True, cwd=ROOT)
+                       env=dict(os.environ, PYTHONPATH=str(tree),
+                                OREPASS_CACHE_DIR=str(tmp / "cache-synth")),
+                       check=True, capture_output=True, cwd=tree)
     return path
 
 
