@@ -12,6 +12,7 @@ steady flow) and direction, and each group gets one sentence saying where in the
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -139,8 +140,10 @@ def _phase(quantity: str, time: float | None, steady_after: float) -> str:
     return "start-up" if time < steady_after else "steady flow"
 
 
-def compare(study, measurements: Measurements, ensembles: dict[str, list]) -> Comparison:
-    """Set every measured value against the ensemble of its case."""
+def compare(study, measurements: Measurements, ensembles: dict[str, list],
+            scatter=None) -> Comparison:
+    """Set every measured value against the ensemble of its case. `scatter` (a
+    scatter.Scatter) gives the model's seed-to-seed spread where a case ran on one seed."""
     rows = []
     heights = {}
     for case in study.cases:
@@ -150,6 +153,11 @@ def compare(study, measurements: Measurements, ensembles: dict[str, list]) -> Co
     for m in measurements.rows:
         case = study.case(m.case)
         ev = ensemble_value(ensembles[m.case], m.quantity, m.probe, m.time)
+        seeds_for_t, pilot = ev.valid, ""
+        if scatter is not None and ev.valid == 1 and m.key in scatter.spread:
+            spread, seeds_for_t = scatter.spread[m.key]     # one seed: its error = the spread
+            ev = dataclasses.replace(ev, spread=spread, se=spread)
+            pilot = f"model scatter from a {seeds_for_t}-seed pilot"
         h = heights[m.case].get(m.probe) if m.probe is not None else None
         if ev.mean is None:
             residual = z = None
@@ -157,11 +165,12 @@ def compare(study, measurements: Measurements, ensembles: dict[str, list]) -> Co
         else:
             residual = ev.mean - m.value
             z = (residual / math.hypot(m.sigma, ev.se) if m.quantity == "arched" else
-                 normal_equivalent_z(residual, m.sigma, m.n, ev.se, ev.valid))
+                 normal_equivalent_z(residual, m.sigma, m.n, ev.se, seeds_for_t))
             note = (f"{ev.total - ev.valid} of {ev.total} seeds gave no value "
                     f"({ev.why_missing})" if ev.valid < ev.total else "")
             if ev.ramps:
                 note = "; ".join(x for x in (note, ramp_text(ev.ramps, ev.total, ev.ramp)) if x)
+            note = "; ".join(x for x in (note, pilot) if x)
         rows.append(Row(
             case=m.case, quantity=m.quantity, probe=m.probe, time=m.time, measured=m.value,
             sigma=m.sigma, n=m.n, model=ev.mean, model_spread=ev.spread, model_se=ev.se,
@@ -233,9 +242,11 @@ def localise(rows: list[Row], heights: dict[str, dict]) -> list[dict]:
             detail = members[0].note
         ramped = [r for r in members if r.ramp_seeds]
         if ramped:
-            detail += (f"; not steady in the model in {len(ramped)} of these (its flow still "
-                       f"{'speeding up' if np.mean([r.ramp for r in ramped]) > 0 else 'slowing down'}"
-                       f" across the window: a mean of a ramp)")
+            ramp = float(np.mean([r.ramp for r in ramped]))
+            which = "" if len(members) == 1 else f" for {len(ramped)} of these values"
+            detail += (f"; not steady in the model{which}: its flow was still "
+                       f"{'speeding up' if ramp > 0 else 'slowing down'} across the window "
+                       f"(speed {100 * ramp:+.0f}%), so this is the mean of a ramp")
         sentence = (f"{case}: {LABELS[quantity]}{where} during {phase}: {direction} "
                     f"({len(members)} value{'s' if len(members) > 1 else ''}; {detail}).")
         if phase == "whole test":

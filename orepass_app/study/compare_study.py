@@ -18,6 +18,7 @@ from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
 from .compare import Comparison, compare
 from .measurements import load_study_and_measurements, one_seed_notice
+from .scatter import pilot_scatter
 from .watch import Watcher
 
 
@@ -35,8 +36,9 @@ def compare_study(study_ref: str | Path, measurements: str | Path | None,
     with watch.ensemble(study, seeds) as track:
         ensembles = run_study(study, settings, seeds=seeds, on_done=track.on_done,
                               failures=failures, on_run=track.on_run)
+    scatter = pilot_scatter(study, meas, settings, seeds, failures=failures)
     watch.failed_runs(failures)
-    cmp = compare(study, meas, ensembles)
+    cmp = compare(study, meas, ensembles, scatter)
     watch.ready(cmp)
     if out_dir is not None:
         write_json_atomic(out_dir / "compare.json", cmp.to_json_dict())   # the numbers first:

@@ -12,6 +12,7 @@ from typing import Callable, Sequence
 
 from ..effects import EffectSpec
 from .compare import Comparison, compare
+from .scatter import pilot_scatter
 from ..runs.ensemble import run_studies
 from ..runs.settings import RunSettings
 
@@ -27,6 +28,8 @@ class Evaluator:
     cache: dict = field(default_factory=dict)
     failures: list = field(default_factory=list)   # executors.FailedRun of every evaluation
     runs: int = 0
+    scatter: object = None          # scatter.Scatter of the one-seed cases, once measured
+    _piloted: bool = False
 
     def __call__(self, effects: Sequence[EffectSpec] = (),
                  material: dict[str, float] | None = None) -> Comparison:
@@ -36,6 +39,7 @@ class Evaluator:
              ) -> list[Comparison]:
         """The comparison of each (effects, material) model; the runs of every model not
         evaluated before go to the pool as one batch (`run_studies`)."""
+        self._pilot()
         keys = [self._key(effects, material) for effects, material in models]
         todo = list(dict.fromkeys(k for k in keys if k not in self.cache))
         studies = [self._study(*k) for k in todo]
@@ -45,8 +49,16 @@ class Evaluator:
                                 on_run=self.on_batch_run)
             for k, study, ensembles in zip(todo, studies, batch):
                 self.runs += sum(len(v) for v in ensembles.values())
-                self.cache[k] = compare(study, self.measurements, ensembles)
+                self.cache[k] = compare(study, self.measurements, ensembles, self.scatter)
         return [self.cache[k] for k in keys]
+
+    def _pilot(self) -> None:
+        """Once, before the first evaluation: the one-seed cases' scatter (scatter.py)."""
+        if not self._piloted:
+            self._piloted = True
+            self.scatter = pilot_scatter(self.study, self.measurements, self.settings,
+                                         self.seeds, failures=self.failures)
+            self.runs += self.scatter.runs if self.scatter else 0
 
     def runs_per_model(self) -> int:
         """Runs one new model costs: every case over its seeds."""

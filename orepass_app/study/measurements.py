@@ -234,12 +234,15 @@ def load_study_and_measurements(study_ref: str | Path, measurements: str | Path 
 
 
 def one_seed_notice(study, seeds: int | None) -> str | None:
-    """A case run on one seed has no measured scatter: its spread is 0 and every z leaves
-    out the model's own chaotic seed-to-seed variation (the DEM is chaotic), so a miss looks
-    more certain than it is. Said once, before the runs."""
-    single = [c.name for c in study.cases if len(study.seeds(c, seeds)) == 1]
+    """A case run on one seed has no scatter of its own: the model's chaotic seed-to-seed
+    variation is then estimated from a pilot of the model as given (study/scatter.py), not
+    taken as 0. Said once, before the runs."""
+    from .scatter import PILOT_SEEDS, one_seed_cases
+
+    single = one_seed_cases(study, seeds)
     if not single:
         return None
-    return (f"one seed for {', '.join(single)}: the model's own seed-to-seed scatter is not "
-            f"measured there (taken as 0), so each z leaves it out and overstates a miss; "
-            f"--seeds 2 or more measures it")
+    return (f"one seed for {', '.join(single)}: the model's own seed-to-seed scatter there is "
+            f"estimated from a {PILOT_SEEDS}-seed pilot of the model as given "
+            f"({PILOT_SEEDS - 1} more runs per case) and taken for every candidate; "
+            f"--seeds 2 or more measures it for each model")

@@ -1,8 +1,10 @@
 """The model's own seed-to-seed scatter where a case runs on one seed, from a pilot.
 
 A DEM run is chaotic: the same model on another seed gives another flow velocity. With one seed
-per case an ensemble has no spread, and a z that leaves the model's scatter out overstates
-every miss. So before a one-seed comparison a pilot runs the model as given (no candidate
+per case an ensemble has no spread, and a z that takes it as 0 is wrong both ways: it
+overstates a miss where the model scatters as much as the data, and it leaves Welch's t with
+the measurement's few degrees of freedom alone, whose heavy tail understates one where the
+model scatters little. So before a one-seed comparison a pilot runs the model as given (no candidate
 effect) on PILOT_SEEDS seeds of each one-seed case, once per command; every measured value
 then takes the pilot's spread as the model's standard error there (one seed: the error of the
 mean is the spread itself), with the pilot's degrees of freedom in Welch's t. The first pilot
