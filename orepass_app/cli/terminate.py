@@ -2,8 +2,8 @@
 
 A batch system, `timeout`, `kill` or a container stop ends a command with SIGTERM, whose
 default action kills Python at once: no partial result.json, a recording cut mid-chunk, pool
-workers left running. The handler below raises `interrupts.Terminated`, a KeyboardInterrupt, so every
-"what Ctrl-C keeps" path (the step loop ending the run early, the result marked
+workers left running. The handler below raises `interrupts.Terminated`, a KeyboardInterrupt,
+so every "what Ctrl-C keeps" path (the step loop ending the run early, the result marked
 `"complete": false`, the recording closed, the workers terminated) runs unchanged; the exit
 code then says which signal it was (128 + 15).
 
