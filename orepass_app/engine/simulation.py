@@ -287,8 +287,7 @@ def run(scenario, seed: int, *, recorder: Recorder | None = None,
 
 
 def _all_steady(steady: dict[int, dict]) -> bool | None:
-    flags = [v["steady"] for v in steady.values() if v["speed"] is not None
-             and v["steady"] is not None]
+    flags = [v["steady"] for v in steady.values() if v["steady"] is not None]
     return all(flags) if flags else None
 
 

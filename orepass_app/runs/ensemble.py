@@ -65,19 +65,16 @@ def run_studies(studies: Sequence, settings: RunSettings = RunSettings(), *,
             on_run(result, i in hits)
 
     results = run_jobs(jobs, settings, on_done=progress, cached=hits)
-    out = []
-    for k, study in enumerate(studies):
-        runs = {c.name: [] for c in study.cases}
-        failed = {c.name: [] for c in study.cases}
-        for (j, name), r in zip(owner, results):
-            if j == k:
-                (failed if isinstance(r, FailedRun) else runs)[name].append(r)
+    out = [{c.name: [] for c in study.cases} for study in studies]
+    failed = [{c.name: [] for c in study.cases} for study in studies]
+    for (k, name), r in zip(owner, results):
+        (failed if isinstance(r, FailedRun) else out)[k][name].append(r)
+    for runs, lost in zip(out, failed):
         if failures is not None:
-            failures.extend(r for v in failed.values() for r in v)
+            failures.extend(r for v in lost.values() for r in v)
         for name, ok in runs.items():
             if not ok:
                 raise PhysicsError(f"case {name}: every run failed: "
                                    + "; ".join(f"seed {f.seed}: {f.error}"
-                                               for f in failed[name]))
-        out.append(runs)
+                                               for f in lost[name]))
     return out

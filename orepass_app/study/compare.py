@@ -178,8 +178,7 @@ def compare(study, measurements: Measurements, ensembles: dict[str, list],
             agrees=z is not None and abs(z) <= Z_FAIL,
             phase=_phase(m.quantity, m.time, case.scenario.observe.steady_after_s),
             height=h[0] if h else None, height_fraction=h[1] if h else None, line=m.line,
-            note=note, ramp_seeds=0 if ev.mean is None else ev.ramps,
-            ramp=None if ev.mean is None else ev.ramp))
+            note=note, ramp_seeds=ev.ramps, ramp=ev.ramp))
     rows.sort(key=lambda r: (-(math.inf if r.z is None else abs(r.z)), r.line))
     scored = [r.z for r in rows if r.z is not None]
     score = float(np.mean(np.square(scored))) if scored else None
@@ -190,12 +189,15 @@ def compare(study, measurements: Measurements, ensembles: dict[str, list],
                       notices=list(measurements.notices))
 
 
+def _still(ramp: float) -> str:
+    """How a flow that was no steady flow changed across its window."""
+    return f"its flow was still {'speeding up' if ramp > 0 else 'slowing down'} across the window"
+
+
 def ramp_text(ramps: int, seeds: int, ramp: float) -> str:
     """The note of a steady-speed value that was no steady speed in the model."""
-    way = "speeding up" if ramp > 0 else "slowing down"
-    return (f"not steady in the model: its flow was still {way} across the window in {ramps} "
-            f"of {seeds} seeds (speed {100 * ramp:+.0f}% across it), so this is the mean of a "
-            f"ramp")
+    return (f"not steady in the model: {_still(ramp)} in {ramps} of {seeds} seeds (speed "
+            f"{100 * ramp:+.0f}% across it), so this is the mean of a ramp")
 
 
 def region_name(fractions: list[float], all_fractions: list[float]) -> str:
@@ -244,9 +246,8 @@ def localise(rows: list[Row], heights: dict[str, dict]) -> list[dict]:
         if ramped:
             ramp = float(np.mean([r.ramp for r in ramped]))
             which = "" if len(members) == 1 else f" for {len(ramped)} of these values"
-            detail += (f"; not steady in the model{which}: its flow was still "
-                       f"{'speeding up' if ramp > 0 else 'slowing down'} across the window "
-                       f"(speed {100 * ramp:+.0f}%), so this is the mean of a ramp")
+            detail += (f"; not steady in the model{which}: {_still(ramp)} (speed "
+                       f"{100 * ramp:+.0f}%), so this is the mean of a ramp")
         sentence = (f"{case}: {LABELS[quantity]}{where} during {phase}: {direction} "
                     f"({len(members)} value{'s' if len(members) > 1 else ''}; {detail}).")
         if phase == "whole test":

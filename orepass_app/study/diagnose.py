@@ -92,10 +92,15 @@ def fit_effect(name: str, evaluate: Callable, start: dict[str, float] | None = N
                progress: Callable[[str], None] | None = None) -> tuple[dict, dict, list]:
     """Bracketing search per parameter (coordinate-wise for several); returns (params,
     uncertainty, path). One candidate alone; `fit_effects` runs several as one batch."""
-    def many(models):
-        return [evaluate(effects) for effects, _ in models]
+    return fit_effects([name], _as_batch(evaluate), progress=progress,
+                       starts={name: start or {}})[name]
 
-    return fit_effects([name], many, progress=progress, starts={name: start or {}})[name]
+
+def _as_batch(evaluate: Callable) -> Callable:
+    """`evaluate.many` (the Evaluator: one batch of runs), or one call per model for a plain
+    evaluate function."""
+    return getattr(evaluate, "many", None) or \
+        (lambda models: [evaluate(effects) for effects, _ in models])
 
 
 def planned_evaluations(name: str) -> int:
@@ -219,7 +224,7 @@ def diagnose(evaluate: Callable, candidates: list[str],
                     evidence=-bic(base, 0) / 2, values=n, band_99=list(band),
                     failing=sorted(base_failing))
     partial["baseline"] = baseline
-    many = getattr(evaluate, "many", None) or (lambda models: [evaluate(e) for e, _ in models])
+    many = _as_batch(evaluate)
     names = [] if agrees else candidates           # nothing to explain: no fitting needed
     fits = fit_effects(names, many, progress=progress,
                        searching=partial.setdefault("searching", {}))

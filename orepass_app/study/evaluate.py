@@ -23,7 +23,6 @@ class Evaluator:
     measurements: object
     settings: RunSettings = RunSettings()
     seeds: int | None = None
-    on_run: Callable[[str, int, int], None] | None = None     # (case, done, total)
     on_batch_run: Callable[[object, bool], None] | None = None   # (run, cached): progress
     cache: dict = field(default_factory=dict)
     failures: list = field(default_factory=list)   # executors.FailedRun of every evaluation
@@ -45,7 +44,7 @@ class Evaluator:
         studies = [self._study(*k) for k in todo]
         if todo:
             batch = run_studies(studies, self.settings, seeds=self.seeds,
-                                on_done=self._on_done, failures=self.failures,
+                                failures=self.failures,
                                 on_run=self.on_batch_run)
             for k, study, ensembles in zip(todo, studies, batch):
                 self.runs += sum(len(v) for v in ensembles.values())
@@ -73,7 +72,3 @@ class Evaluator:
     def _study(self, key: tuple, mat: tuple):
         study = self.study.with_effects(key) if key else self.study
         return study.with_material(dict(mat)) if mat else study
-
-    def _on_done(self, _k: int, case: str, done: int, total: int) -> None:
-        if self.on_run:
-            self.on_run(case, done, total)

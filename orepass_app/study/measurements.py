@@ -4,9 +4,9 @@ checked against a study.
 One measured value a row: ``case, quantity, probe, time_s, value, sigma, n``. ``n`` is the
 number of trials the sigma was estimated from (their spread: Welch's t with n - 1 degrees of
 freedom), or empty when the sigma is known (an instrument's stated uncertainty: no t tail).
-Lines starting with ``#`` are comments (a file can carry its own assumptions). Columns a user added (a note,
-an operator) are kept out of the comparison with a notice. Every error names the file, the line,
-the column and what was expected.
+Lines starting with ``#`` are comments (a file can carry its own assumptions). Columns a user
+added (a note, an operator) are kept out of the comparison with a notice. Every error names the
+file, the line, the column and what was expected.
 """
 
 from __future__ import annotations

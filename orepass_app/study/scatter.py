@@ -5,8 +5,8 @@ per case an ensemble has no spread, and a z that takes it as 0 is wrong both way
 overstates a miss where the model scatters as much as the data, and it leaves Welch's t with
 the measurement's few degrees of freedom alone, whose heavy tail understates one where the
 model scatters little. So before a one-seed comparison a pilot runs the model as given (no
-candidate effect) on PILOT_SEEDS seeds of each one-seed case, once per command; every measured value
-then takes the pilot's spread as the model's standard error there (one seed: the error of the
+candidate effect) on PILOT_SEEDS seeds of each one-seed case, once per command; every measured
+value then takes the pilot's spread as the model's standard error there (one seed: the error of the
 mean is the spread itself), with the pilot's degrees of freedom in Welch's t. The first pilot
 seed is the comparison's own seed, so through the run cache the pilot costs PILOT_SEEDS - 1
 more runs per case. The scatter of the plain model stands in for every candidate's: an

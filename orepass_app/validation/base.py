@@ -52,12 +52,11 @@ class Context:
     cache: object = None            # a runs.cache.RunCache: a validation run again reuses runs
     skipped: list = field(default_factory=list)   # (check, reason) of optional checks not run
 
-    def run_settings(self, workers: int | None = None):
+    def run_settings(self):
         """The settings of the checks' scenario runs: this context's pool and cache."""
         from ..runs.settings import RunSettings
 
-        return RunSettings(workers=self.workers if workers is None else workers,
-                           cache=self.cache)
+        return RunSettings(workers=self.workers, cache=self.cache)
 
     def say(self, text: str) -> None:
         if self.progress:
