@@ -145,7 +145,7 @@ def _measurements(tree: Path, study: str, hidden: str, tmp: Path) -> Path:
     path = tmp / f"{study}-m.csv"
     if not path.exists():
         subprocess.run([sys.executable, "-m", "orepass_app.cli", "synth", study, "--hide",
-                        hidden, "--noise", "0.02", "--seeds", "4", "--out", str(path)],
+                        hidden, "--noise", "0.02", "--seeds", "4", "--csv", str(path)],
                        env=dict(os.environ, PYTHONPATH=str(tree),
                                 OREPASS_CACHE_DIR=str(tmp / "cache-synth")),
                        check=True, capture_output=True, cwd=tree)

@@ -19,7 +19,7 @@ def study_with_measurements(tmp_path: Path, *, name: str, seeds: int,
     study.write_text(f'[study]\nname = "{name}"\nseeds = {seeds}\n[[cases]]\n'
                      f'name = "{Path(scenario).name}"\nscenario = "{scenario}"\n')
     meas = tmp_path / "m.csv"
-    synth = subprocess.run([*CLI, "synth", study, "--seeds", "1", "--workers", "1", "--out",
+    synth = subprocess.run([*CLI, "synth", study, "--seeds", "1", "--workers", "1", "--csv",
                             meas], capture_output=True, text=True, timeout=300,
                            env=dict(os.environ, OREPASS_CACHE_DIR=str(tmp_path / "c0")))
     assert synth.returncode == 0, synth.stderr

@@ -57,7 +57,7 @@ def test_calibrate_recovers_a_hidden_value_and_writes_a_study_that_agrees(tmp_pa
     meas = tmp_path / "m.csv"
     runner = CliRunner()
     res = runner.invoke(cli.app, ["synth", str(study), "--hide", "fluid_drag:c=5", "--seeds",
-                                  "4", "--effects-module", str(USER_EFFECT), "--out",
+                                  "4", "--effects-module", str(USER_EFFECT), "--csv",
                                   str(meas)])
     assert res.exit_code == 0, res.output
     out = tmp_path / "cal"

@@ -41,7 +41,11 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--param": ["NAME=FROM:TO:N", "material.friction_wall"],
                 "--ratios": ["D/d", "comma-separated", "[2, 12]"],
                 "--angularities": ["comma-separated", "[0, 1]"],
-                "--no-recording": ["flag"], "--bind": ["IP address", "127.0.0.1"]}
+                "--no-recording": ["flag"], "--bind": ["IP address", "127.0.0.1"],
+                "--verbose": ["flag"], "--web-port": ["port", "1-65535"],
+                "--grpc-port": ["port", "1-65535"], "--memory-limit": ["75%", "4GB"],
+                "--vtk": ["flag", "ParaView"], "--format": ["table", "json", "csv", "parquet"],
+                "--fail-on-disagreement": ["flag", "code 3"], "--csv": ["path", "CSV"]}
 
 
 def _flat(text: str) -> str:
@@ -116,7 +120,8 @@ def test_run_tiny_writes_result_json(orepass, tmp_path):
     assert result["scenario"] == "test/tiny" and result["seed"] == 1
     assert result["complete"] is True and result["end_reason"] != "interrupted"
     assert result["flow_time"] == pytest.approx(0.3, abs=1e-3)
-    assert sorted(p.name for p in out.iterdir()) == ["recording.rrd", "result.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["discharge.csv", "probes.csv",
+                                                     "recording.rrd", "result.json"]
     assert (out / "recording.rrd").stat().st_size > 0
 
 

@@ -128,11 +128,11 @@ def test_a_worker_killed_mid_ensemble_costs_no_run(tmp_path, cluster):
 def test_unreachable_scheduler_is_one_line_and_exit_2(tmp_path):
     study = tmp_path / "study.toml"
     study.write_text(STUDY)
-    res = CliRunner().invoke(cli.app, ["synth", str(study), "--out", str(tmp_path / "m.csv"),
+    res = CliRunner().invoke(cli.app, ["synth", str(study), "--csv", str(tmp_path / "m.csv"),
                                        "--executor", "dask", "--address",
                                        f"tcp://127.0.0.1:{_free_port()}", "--no-cache"])
     assert res.exit_code == 2 and "cannot reach a Dask scheduler" in res.output, res.output
-    res = CliRunner().invoke(cli.app, ["synth", str(study), "--out", str(tmp_path / "m.csv"),
+    res = CliRunner().invoke(cli.app, ["synth", str(study), "--csv", str(tmp_path / "m.csv"),
                                        "--executor", "dask"])
     assert res.exit_code == 2 and "--address: missing" in res.output
 

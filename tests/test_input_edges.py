@@ -93,7 +93,8 @@ def test_empty_out_is_an_input_error_and_writes_nothing(tmp_path, orepass):
     (("run", "test/tiny", "--effects-module", f"{LONG}.py"), "--effects-module"),
     (("compare", f"{LONG}.toml"), "file"),
     (("compare", "lopes2019", "--measurements", f"{LONG}.csv"), "file"),
-    (("synth", "quick", "--out", f"{LONG}.csv"), "--out"),
+    (("synth", "quick", "--csv", f"{LONG}.csv"), "--csv"),
+    (("synth", "quick", "--out", LONG), "--out"),
 ])
 def test_a_name_over_255_bytes_is_one_line(args, needle, orepass, tmp_path):
     proc = orepass(*args, cwd=tmp_path)

@@ -65,13 +65,13 @@ def test_a_malformed_dask_address_is_refused_before_compare_json_goes(address, t
     assert (out / "compare.json").read_text() == '{"earlier": true}'
 
 
-def test_synth_out_naming_a_folder_is_refused_before_any_run(tmp_path, orepass):
+def test_synth_csv_naming_a_folder_is_refused_before_any_run(tmp_path, orepass):
     study = tmp_path / "study.toml"
     study.write_text(STUDY)
     folder = tmp_path / "m.csv"
     folder.mkdir()
-    proc = orepass("synth", study, "--out", folder, "--no-cache", "--workers", "1")
-    assert_one_line(proc, "--out", "is a directory")
+    proc = orepass("synth", study, "--csv", folder, "--no-cache", "--workers", "1")
+    assert_one_line(proc, "--csv", "is a directory")
     assert "runs" not in proc.stderr.split("error:")[0]     # no progress: nothing ran
     assert list(folder.iterdir()) == [] and sorted(p.name for p in tmp_path.iterdir()) == [
         "m.csv", "study.toml"]

@@ -421,16 +421,18 @@ def test_spawn_streams_to_the_viewer(tmp_path, monkeypatch):
     port = _free_port()
     started = {}
 
-    def fake_spawn(bind, port):      # a gRPC server on loopback stands in for the viewer
-        started.update(bind=bind, port=port)
+    def fake_spawn(bind, port, memory_limit):   # a gRPC server on loopback: the viewer
+        started.update(bind=bind, port=port, memory_limit=memory_limit)
         viewer = rr.RecordingStream("fake-viewer")
         viewer.set_sinks(rr.GrpcServerSink(bind_ip=bind, port=port))
         started["viewer"] = viewer
 
     monkeypatch.setattr(record, "spawn_viewer", fake_spawn)
-    recorder = RerunRecorder(tmp_path / "s.rrd", spawn=True, grpc_port=port)
+    recorder = RerunRecorder(tmp_path / "s.rrd", spawn=True, grpc_port=port,
+                             memory_limit="2GB")
     try:
         assert started["port"] == port and started["bind"] == "127.0.0.1"
+        assert started["memory_limit"] == "2GB"
         _log_a_little(recorder)
     finally:
         recorder.close()
@@ -439,7 +441,7 @@ def test_spawn_streams_to_the_viewer(tmp_path, monkeypatch):
 
 
 def test_spawned_viewer_gone_does_not_break_the_file(tmp_path, monkeypatch):
-    monkeypatch.setattr(record, "spawn_viewer", lambda bind, port: None)   # nothing listens
+    monkeypatch.setattr(record, "spawn_viewer", lambda bind, port, limit: None)   # nothing listens
     recorder = RerunRecorder(tmp_path / "g.rrd", spawn=True, grpc_port=_free_port())
     _log_a_little(recorder)
     with pytest.warns(RuntimeWarning, match="live view only"):

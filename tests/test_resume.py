@@ -35,7 +35,7 @@ def _synth_measurements(tmp_path: Path) -> tuple[Path, Path]:
     study.write_text(STUDY)
     meas = tmp_path / "m.csv"
     synth = _cli(["synth", study, "--hide", "fluid_drag:c=5", "--effects-module", USER_EFFECT,
-                  "--seeds", "3", "--out", meas], tmp_path / "c0")
+                  "--seeds", "3", "--csv", meas], tmp_path / "c0")
     assert synth.wait(timeout=300) == 0, synth.stderr.read()
     return study, meas
 

@@ -78,7 +78,7 @@ def test_synth_writes_a_valid_file_and_hides_the_truth_beside_it(tmp_path):
     out = tmp_path / "m.csv"
     res = CliRunner().invoke(cli.app, ["synth", str(study), "--hide", "fluid_drag:c=5",
                                        "--effects-module", str(USER_EFFECT), "--noise",
-                                       "0.05", "--out", str(out), "--workers", "2"])
+                                       "0.05", "--csv", str(out), "--workers", "2"])
     assert res.exit_code == 0, res.output
     meas = load_measurements(out, load_study(study))
     assert len(meas.rows) > 20
@@ -87,8 +87,11 @@ def test_synth_writes_a_valid_file_and_hides_the_truth_beside_it(tmp_path):
     assert truth["hidden"] == [{"effect": "fluid_drag", "params": {"c": 5.0}}]
     assert truth["noise"] == 0.05 and truth["seeds"] == {"coarse": 2}
     # drag slows the grains: the synthetic flow is slower than the plain model's
-    plain = tmp_path / "plain.csv"
-    assert CliRunner().invoke(cli.app, ["synth", str(study), "--out", str(plain)]).exit_code == 0
+    # --out is a folder, as in every command: DIR/measurements.csv and its truth
+    res = CliRunner().invoke(cli.app, ["synth", str(study), "--out", str(tmp_path / "plain")])
+    assert res.exit_code == 0, res.output
+    plain = tmp_path / "plain" / "measurements.csv"
+    assert (tmp_path / "plain" / "measurements.csv.truth.json").is_file()
     v = {f: next(m.value for m in load_measurements(f, load_study(study)).rows
                  if m.quantity == "flow_velocity" and m.probe is None) for f in (out, plain)}
     assert v[out] < 0.8 * v[plain]
@@ -103,7 +106,7 @@ def test_synth_writes_a_valid_file_and_hides_the_truth_beside_it(tmp_path):
 def test_synth_bad_hide_is_one_line_and_exit_2(tmp_path, spec, expected):
     study = tmp_path / "study.toml"
     study.write_text(SMALL)
-    res = CliRunner().invoke(cli.app, ["synth", str(study), "--hide", spec, "--out",
+    res = CliRunner().invoke(cli.app, ["synth", str(study), "--hide", spec, "--csv",
                                        str(tmp_path / "m.csv")])
     assert res.exit_code == 2 and expected in res.output, res.output
     assert len([ln for ln in res.output.splitlines() if ln.strip()]) == 1

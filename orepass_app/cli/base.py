@@ -3,6 +3,7 @@
 Bad input of any kind (a scenario file, an option) ends as ONE unwrapped line on stderr,
 ``error: <file>: <field>: <problem>``, and exit code 2, never a traceback; a PhysicsError exits 1;
 a result file that cannot be written (a full disk, a file-size limit) is one line and exit 74.
+With --fail-on-disagreement, compare and diagnose exit 3 when the model fails the data.
 A warning (an allowed setting that costs hours, engine/cost.py) is one line on stderr too,
 ``warning: <message>``, and the command goes on.
 Ctrl-C exits 130 and leaves either no result.json or one marked ``"complete": false``; SIGTERM
@@ -27,6 +28,7 @@ from . import terminate
 
 EXIT_INPUT, EXIT_PHYSICS, EXIT_INTERRUPTED = 2, 1, 130
 EXIT_OUTPUT = 74             # a result file could not be written (sysexits EX_IOERR)
+EXIT_DISAGREES = 3           # --fail-on-disagreement: the model fails the measurements
 # what a full disk, a quota or `ulimit -f` raise while a result is written
 OUTPUT_ERRNOS = frozenset(getattr(errno, n) for n in ("ENOSPC", "EFBIG", "EDQUOT", "EROFS")
                           if hasattr(errno, n))
@@ -37,6 +39,13 @@ class OrepassApp(typer.Typer):
 
     Typer draws them as a multi-line box; scripts and tests want `error: ...` and exit 2.
     """
+
+    def command(self, *args, **kwargs):
+        """Every command gets --quiet and --verbose (verbosity.py)."""
+        from .verbosity import with_verbosity
+
+        register = super().command(*args, **kwargs)
+        return lambda f: register(with_verbosity(f))
 
     def __call__(self, *args, **kwargs):
         terminate.install()                       # SIGTERM: Ctrl-C's path, exit 143
@@ -68,7 +77,7 @@ class OrepassApp(typer.Typer):
         return terminate.exit_code(code, EXIT_INTERRUPTED)
 
 
-app = OrepassApp(add_completion=False, no_args_is_help=True, pretty_exceptions_show_locals=False,
+app = OrepassApp(add_completion=True, no_args_is_help=True, pretty_exceptions_show_locals=False,
                  help="orepass: DEM simulation of granular flow in ore passes (pymunk + Rerun).")
 err = Console(stderr=True, soft_wrap=True)
 # a pipe or a file gets 160 columns: rich's default of 80 would wrap every table cell

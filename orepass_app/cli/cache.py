@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import typer
 
-from .base import app, exit_codes
+from .base import OrepassApp, app, exit_codes
 
-cache_app = typer.Typer(help="The cache of finished runs (`$OREPASS_CACHE_DIR`, else "
+cache_app = OrepassApp(add_completion=False, help="The cache of finished runs (`$OREPASS_CACHE_DIR`, else "
                              "~/.cache/orepass).", no_args_is_help=True)
 app.add_typer(cache_app, name="cache")
 

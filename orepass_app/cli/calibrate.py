@@ -7,11 +7,12 @@ from typing import Optional
 
 import typer
 
+from .. import api
 from ..study.calibrate import score_text
-from ..study.calibrate_study import calibrate_study
 from .base import app, exit_codes, out
 from .options import MeasurementsFile, Seeds, StudyArg, comma_list, out_option, with_run_settings
 from .progress import ConsoleWatcher
+from .verbosity import say
 
 
 def interrupted(exc) -> str:
@@ -47,9 +48,9 @@ def calibrate_cmd(
 
     with exit_codes(interrupted):
         effects = tuple(EffectSpec.parse(text, "--effect") for text in effect or [])
-        result = calibrate_study(study, measurements, effects, comma_list(free), settings,
-                                 out_dir=out_dir, seeds=seeds, max_evals=max_evals,
-                                 watch=ConsoleWatcher())
+        result = api.calibrate(study, measurements, effects=effects, free=comma_list(free),
+                               settings=settings, out_dir=out_dir, seeds=seeds,
+                               max_evals=max_evals, watch=ConsoleWatcher()).data
     b, start = result["best"], result["start"]
     worse = b["chi2"] > start["chi2"]
     out.print("calibrated: " + ", ".join(f"{lab} = {v:.4g}" for lab, v in b["values"].items())
@@ -58,5 +59,5 @@ def calibrate_cmd(
               + (f"; NOT better than the start: chi-square {start['chi2']:.1f} -> "
                  f"{b['chi2']:.1f}" if worse else ""))
     toml_path = result["calibrated_study"]
-    typer.echo(f"wrote {toml_path} (run `orepass compare {toml_path}`), "
-               f"{out_dir / 'calibrate.json'}, {out_dir / 'calibrate.rrd'}", err=True)
+    say(f"wrote {toml_path} (run `orepass compare {toml_path}`), "
+        f"{out_dir / 'calibrate.json'}, {out_dir / 'calibrate.rrd'}")

@@ -9,11 +9,13 @@ from typing import Optional
 import typer
 from rich.table import Table
 
+from .. import api
 from ..recording.atomic import json_safe
-from ..study.compare_study import compare_study
-from .base import app, cell, exit_codes, out
+from .base import EXIT_DISAGREES, app, cell, exit_codes, out
+from .formats import chosen_format, emit_rows, fail_option, format_option
 from .options import MeasurementsFile, Seeds, StudyArg, json_flag, out_option, with_run_settings
 from .progress import ConsoleWatcher
+from .verbosity import say
 
 
 def print_comparison(cmp, max_rows: int) -> None:
@@ -58,20 +60,29 @@ def compare_cmd(
     measurements: MeasurementsFile = None,
     seeds: Seeds = None,
     as_json: json_flag("comparison") = False,
+    fmt: format_option("comparison") = "table",
     out_dir: Optional[Path] = out_option(
         None,
-        "Output directory (a path): compare.json and compare.rrd (measured and model series, "
-        "residual markers, each case's first run)."),
+        "Output directory (a path): compare.json, compare.csv and compare.parquet (a row per "
+        "measured value) and compare.rrd (measured and model series, residual markers, each "
+        "case's first run)."),
     max_rows: int = typer.Option(30, "--rows", min=0, help="Table rows to print (a count; "
                                  "0 = all)."),
+    fail: fail_option("the model disagrees with the measurements (a value fails or the "
+                      "score lies above its band)") = False,
     *, settings,
 ):
     """Run every case over seeds and compare with the measurements: where the model fails."""
+    with exit_codes():
+        fmt = chosen_format(fmt, as_json)
+
     def render(cmp) -> None:
-        if as_json:
+        if fmt == "json":
             typer.echo(json.dumps(json_safe(cmp.to_json_dict()), indent=2))
-        else:
+        elif fmt == "table":
             print_comparison(cmp, max_rows)
+        else:
+            emit_rows(cmp.table(), fmt)
 
     watch = ConsoleWatcher(on_ready=render)
 
@@ -83,8 +94,11 @@ def compare_cmd(
                 f"was written; compare.json not written")
 
     with exit_codes(interrupted):
-        compare_study(study, measurements, settings, seeds=seeds, out_dir=out_dir, watch=watch)
+        cmp = api.compare(study, measurements, settings=settings, seeds=seeds, out_dir=out_dir,
+                          watch=watch)
     if out_dir is not None:
         rrd = out_dir / "compare.rrd"
-        typer.echo(f"wrote {out_dir / 'compare.json'} and {rrd} (open with `rerun {rrd}`)",
-                   err=True)
+        say(f"wrote {out_dir / 'compare.json'}, compare.csv, compare.parquet and {rrd} (open "
+            f"with `rerun {rrd}`)")
+    if fail and not cmp.agrees:
+        raise typer.Exit(EXIT_DISAGREES)

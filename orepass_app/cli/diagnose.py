@@ -10,10 +10,13 @@ from typing import Optional
 import typer
 from rich.table import Table
 
+from .. import api
 from ..recording.atomic import json_safe
-from ..study.diagnose_study import diagnose_study
 from ..study.watch import Interrupted
-from .base import app, exit_codes, out
+from ..tables import diagnosis_rows
+from .base import EXIT_DISAGREES, app, exit_codes, out
+from .formats import chosen_format, emit_rows, fail_option, format_option
+from .verbosity import say
 from .options import MeasurementsFile, Seeds, StudyArg, comma_list, json_flag, out_option, \
     with_run_settings
 from .progress import ConsoleWatcher
@@ -59,23 +62,33 @@ def diagnose_cmd(
                                              "effects`)."),
     seeds: Seeds = None,
     as_json: json_flag("diagnosis") = False,
+    fmt: format_option("diagnosis") = "table",
     out_dir: Optional[Path] = out_option(
         None,
-        "Output directory (a path): diagnose.json and diagnose.rrd (every evaluation's score per "
-        "candidate)."),
+        "Output directory (a path): diagnose.json, diagnose.csv and diagnose.parquet (a row per "
+        "candidate and parameter) and diagnose.rrd (every evaluation's score per candidate)."),
+    fail: fail_option("the model as given fails the measurements (any verdict but "
+                      "nothing_missing)") = False,
     *, settings,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""
+    with exit_codes():
+        fmt = chosen_format(fmt, as_json)
+
     def render(result: dict) -> None:
-        if as_json:
+        if fmt == "json":
             typer.echo(json.dumps(json_safe(result), indent=2))
-        else:
+        elif fmt == "table":
             print_diagnosis(result)
+        else:
+            emit_rows(diagnosis_rows(result), fmt)
 
     with exit_codes(interrupted):
-        diagnose_study(study, measurements, comma_list(candidates) if candidates else None,
-                       settings, seeds=seeds, out_dir=out_dir,
-                       watch=ConsoleWatcher(on_ready=render))
+        dia = api.diagnose(study, measurements, comma_list(candidates) if candidates else None,
+                           settings=settings, seeds=seeds, out_dir=out_dir,
+                           watch=ConsoleWatcher(on_ready=render))
     if out_dir is not None:
-        typer.echo(f"wrote {out_dir / 'diagnose.json'} and {out_dir / 'diagnose.rrd'}",
-                   err=True)
+        say(f"wrote {out_dir / 'diagnose.json'}, diagnose.csv, diagnose.parquet and "
+            f"{out_dir / 'diagnose.rrd'}")
+    if fail and dia.status != "nothing_missing":
+        raise typer.Exit(EXIT_DISAGREES)

@@ -11,12 +11,14 @@ from typing import Optional
 import typer
 from rich.table import Table
 
+from .. import api
 from ..recording.atomic import json_safe
-from ..study.sweep import parse_axis, run_sweep
 from ..study.watch import Interrupted
 from .base import app, cell, exit_codes, out
 from .options import Seeds, StudyArg, json_flag, out_option, with_run_settings
+from .formats import chosen_format, emit_rows, format_option
 from .progress import ConsoleWatcher
+from .verbosity import say
 
 
 def interrupted(exc) -> str:
@@ -49,17 +51,23 @@ def sweep_cmd(
                                     "material.friction_wall); repeat for a grid."),
     seeds: Seeds = None,
     as_json: json_flag("grid") = False,
+    fmt: format_option("grid") = "table",
     out_dir: Optional[Path] = out_option(
         None,
-        "Output directory (a path): sweep.json."),
+        "Output directory (a path): sweep.json, sweep.csv and sweep.parquet (a row per grid "
+        "point and case)."),
     *, settings,
 ):
     """What-if grid: each combination of parameter values run over the study's seeds."""
     with exit_codes(interrupted):
-        axes = [parse_axis(p) for p in param]
-        data = run_sweep(study, axes, settings, seeds=seeds, out_dir=out_dir,
-                         watch=ConsoleWatcher())
-    if as_json:
-        typer.echo(json.dumps(json_safe(data), indent=2))
+        fmt = chosen_format(fmt, as_json)
+        result = api.sweep(study, param, settings=settings, seeds=seeds, out_dir=out_dir,
+                           watch=ConsoleWatcher())
+    if out_dir is not None:
+        say(f"wrote {out_dir / 'sweep.json'}, sweep.csv and sweep.parquet")
+    if fmt == "json":
+        typer.echo(json.dumps(json_safe(result.data), indent=2))
+    elif fmt == "table":
+        print_sweep(result.data)
     else:
-        print_sweep(data)
+        emit_rows(result.table(), fmt)

@@ -208,6 +208,62 @@ def load_effects_module(path: str | Path) -> list[str]:
     return sorted(set(available()) - before)
 
 
+def inline_effects(names=None) -> list[type[Effect]]:
+    """The registered effects defined in `__main__` (a notebook cell, a script): a worker
+    process started by spawn or forkserver (macOS, Windows, Python 3.14's Linux default) or on
+    a Dask cluster cannot import them by name, so they travel by value (`inline_blob`).
+    `names`: only those (a scenario's effects), else all."""
+    _load_builtins()
+    return [cls for name, cls in _REGISTRY.items()
+            if cls.__module__ == "__main__" and (names is None or name in names)]
+
+
+def inline_blob() -> bytes:
+    """Every `__main__` effect class pickled by value (cloudpickle), for the workers'
+    initializer; b"" when there are none. A class that cannot be pickled (it holds an open
+    file, a lock) is an InputError naming it: the caller runs in this process instead."""
+    classes = inline_effects()
+    if not classes:
+        return b""
+    import cloudpickle
+
+    try:
+        return cloudpickle.dumps(classes)
+    except Exception as exc:
+        names = ", ".join(c.name for c in classes)
+        raise InputError("__main__", "effects", f"{names} cannot be sent to worker processes "
+                         f"({type(exc).__name__}: {exc})") from None
+
+
+def register_inline(blob: bytes) -> None:
+    """In a worker: register the classes `inline_blob` pickled (a no-op for b"")."""
+    if blob:
+        import cloudpickle
+
+        _load_builtins()
+        for cls in cloudpickle.loads(blob):
+            _REGISTRY[cls.name] = cls
+
+
+def inline_digest(names) -> list[str]:
+    """What a run's cache key holds of the `__main__` effects among `names`: each one's
+    source (so a class redefined in a notebook under the same name is a new model, not a
+    cache hit), or its pickled bytes where the source is not to be had."""
+    import hashlib
+    import inspect
+
+    out = []
+    for cls in inline_effects(set(names)):
+        try:
+            text = inspect.getsource(cls).encode("utf-8")
+        except (OSError, TypeError):
+            import cloudpickle
+
+            text = cloudpickle.dumps(cls)
+        out.append(f"{cls.name}:{hashlib.sha256(text).hexdigest()}")
+    return sorted(out)
+
+
 def load_effect_modules(paths) -> tuple[str, ...]:
     """Import each user effects file; returns their absolute paths, for the run settings."""
     resolved = tuple(str(Path(p).resolve()) for p in paths)

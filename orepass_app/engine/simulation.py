@@ -84,6 +84,22 @@ class RunResult:
             d.pop("series")
         return d
 
+    def table(self, table: str = "probes") -> list[dict]:
+        """A time series as rows: "probes" (flow_time_s, probe, speed_m_s, solid_fraction) or
+        "discharge" (flow_time_s, discharged_kg)."""
+        from .. import tables
+
+        makers = dict(probes=tables.probe_rows, discharge=tables.discharge_rows)
+        if table not in makers:
+            raise ValueError(f"table {table!r} is not one of {', '.join(makers)}")
+        return makers[table](self)
+
+    def to_pandas(self, table: str = "probes"):
+        """`table(table)` as a pandas DataFrame."""
+        from .. import tables
+
+        return tables.to_pandas(self.table(table))
+
 
 def _every(period_s: float, dt: float) -> int:
     return max(1, int(round(period_s / dt)))

@@ -166,7 +166,7 @@ class RerunRecorder:
                  recording_id: str | None = None, app_id: str = "orepass",
                  grpc_port: int = GRPC_PORT, web_port: int = WEB_PORT,
                  stream: rr.RecordingStream | None = None, prefix: str = "",
-                 bind: str = LOCALHOST):
+                 bind: str = LOCALHOST, memory_limit: str = "75%"):
         if not (fps > 0 and math.isfinite(fps)):
             raise ValueError(f"fps must be a positive number, got {fps}")
         self.path = Path(path)
@@ -198,7 +198,7 @@ class RerunRecorder:
         sinks: list = [rr.FileSink(str(self.path))]
         if spawn:
             port = grpc_port + 1 if serve else grpc_port
-            self._viewer = spawn_viewer(bind, port)     # rr.spawn: every interface
+            self._viewer = spawn_viewer(bind, port, memory_limit)   # rr.spawn: every interface
             sinks.append(rr.GrpcSink(f"rerun+http://{host}:{port}/proxy"))
         if serve:
             sinks.append(rr.GrpcServerSink(bind_ip=bind, port=grpc_port))

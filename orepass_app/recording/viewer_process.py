@@ -147,9 +147,25 @@ def web_viewer_command(exe: str, bind: str, web_port: int, connect_to: str) -> l
     return [exe, "--serve-web", "--bind", bind, "--web-viewer-port", str(web_port), connect_to]
 
 
-def native_viewer_command(exe: str, bind: str, port: int) -> list[str]:
-    return [exe, "--bind", bind, "--port", str(port), "--memory-limit", "75%",
+def native_viewer_command(exe: str, bind: str, port: int,
+                          memory_limit: str = "75%") -> list[str]:
+    return [exe, "--bind", bind, "--port", str(port), "--memory-limit", memory_limit,
             "--server-memory-limit", "1GiB", "--hide-welcome-screen", "--expect-data-soon"]
+
+
+def check_memory_limit(text: str) -> str:
+    """A viewer memory limit as rerun reads it: a share of the RAM ("75%", 1-100) or a size
+    ("4GB", "512MiB"); an InputError naming --memory-limit otherwise."""
+    import re
+
+    t = text.strip()
+    pct = re.fullmatch(r"(\d+(?:\.\d+)?)%", t)
+    if pct and 0 < float(pct.group(1)) <= 100:
+        return t
+    if not pct and re.fullmatch(r"\d+(?:\.\d+)?\s*([KMGT]i?B|B)", t, re.IGNORECASE):
+        return t.replace(" ", "")
+    raise InputError("", "--memory-limit", f"{text!r} is neither a share of the RAM (1-100%, "
+                                           f"e.g. 75%) nor a size (e.g. 4GB, 512MiB)")
 
 
 def serve_web_viewer(bind: str, web_port: int, connect_to: str) -> subprocess.Popen:
@@ -165,11 +181,12 @@ def serve_web_viewer(bind: str, web_port: int, connect_to: str) -> subprocess.Po
     return proc
 
 
-def spawn_viewer(bind: str, port: int) -> subprocess.Popen:
+def spawn_viewer(bind: str, port: int, memory_limit: str = "75%") -> subprocess.Popen:
     """A native viewer listening on `bind:port`, detached: it stays open after the run."""
     exe = viewer_executable()
     if exe is None:
         raise InputError("--spawn", "viewer", "the `rerun` executable was not found (it comes "
                                               "with rerun-sdk: pip install rerun-sdk)")
-    return _start(native_viewer_command(exe, bind, port), connect_host(bind), port, "--spawn",
+    return _start(native_viewer_command(exe, bind, port, memory_limit), connect_host(bind),
+                  port, "--spawn",
                   start_new_session=True)

@@ -88,13 +88,16 @@ def job_key(scenario, seed: int, flow_time: float | None,
     import numpy
     import pymunk
 
+    from ..effects.base import inline_digest
+
     content = dataclasses.asdict(scenario)
     content.pop("source", None)                 # where the file lives does not matter
     blob = json.dumps(dict(orepass=__version__, code=code_digest(), scenario=content,
                            engine=(pymunk.version, pymunk.chipmunk_version, numpy.__version__),
                            seed=int(seed),
                            flow_time=flow_time,
-                           user_effects=sorted(_file_digest(p) for p in effect_modules)),
+                           user_effects=sorted(_file_digest(p) for p in effect_modules),
+                           inline_effects=inline_digest(e.name for e in scenario.effects)),
                       sort_keys=True, default=repr)
     return hashlib.sha256(blob.encode()).hexdigest()
 

@@ -24,18 +24,21 @@ class Job:
     flow_time: float | None = None
 
 
-def _init_worker(paths: tuple[str, ...]) -> None:
-    """Pool worker initializer. Ctrl-C is the parent's to handle: a worker that took it too
+def _init_worker(paths: tuple[str, ...], inline: bytes = b"") -> None:
+    """Pool worker initializer: the user effect files and the `__main__` effects (sent by
+    value, effects.base.inline_blob) registered first. Ctrl-C is the parent's to handle: a worker that took it too
     would die mid-task and break the pool (BrokenProcessPool instead of a clean stop).
     SIGTERM back to its default: the parent's handler (cli/terminate.py) is inherited by a
     forked worker, and the parent's `terminate()` of its workers must kill them."""
     import signal
 
     from ..effects import load_effect_modules
+    from ..effects.base import register_inline
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     load_effect_modules(paths)
+    register_inline(inline)
 
 
 @dataclass(frozen=True)
@@ -58,11 +61,14 @@ def _run_job(job: Job) -> RunResult | FailedRun:
         return FailedRun(job.scenario.name, job.seed, str(exc))
 
 
-def _run_job_with_effects(job: Job, modules: tuple[str, ...]) -> RunResult:
-    """A job on a Dask worker: register the user effect files first (same paths there)."""
+def _run_job_with_effects(job: Job, modules: tuple[str, ...], inline: bytes = b"") -> RunResult:
+    """A job on a Dask worker: register the user effect files (same paths there) and the
+    `__main__` effects (by value) first."""
     from ..effects import load_effect_modules
+    from ..effects.base import register_inline
 
     load_effect_modules(modules)
+    register_inline(inline)
     return _run_job(job)
 
 
@@ -88,10 +94,13 @@ def _run_on_dask(jobs: Sequence[Job], todo: list[int], settings: RunSettings,
     (and `retries` covers a worker lost while reporting), each result is taken once."""
     from distributed import as_completed as dask_completed
 
+    from ..effects.base import inline_blob
+
+    inline = inline_blob()
     client = dask_client(settings.address)
     try:
         futures = {client.submit(_run_job_with_effects, jobs[i], settings.effect_modules,
-                                 pure=False, retries=2): i for i in todo}
+                                 inline, pure=False, retries=2): i for i in todo}
         try:
             for fut in dask_completed(list(futures)):
                 finished(futures[fut], fut.result())
@@ -145,12 +154,31 @@ def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
     if settings.executor == "dask" and todo:
         _run_on_dask(jobs, todo, settings, finished)
         return results
-    if workers <= 1 or len(todo) <= 1:
+    inline = _inline_or_none(workers, len(todo))
+    if inline is None:
         for i in todo:
             finished(i, _run_job(jobs[i]))
         return results
-    _run_on_pools(jobs, todo, settings, finished, workers)
+    _run_on_pools(jobs, todo, settings, finished, workers, inline)
     return results
+
+
+def _inline_or_none(workers: int, jobs: int) -> bytes | None:
+    """The `__main__` effects for the pool's workers, or None: run in this process (one
+    worker or one job, or an effect that cannot be pickled, said in a warning)."""
+    import warnings
+
+    from ..effects.base import inline_blob
+    from ..errors import InputError
+
+    if workers <= 1 or jobs <= 1:
+        return None
+    try:
+        return inline_blob()
+    except InputError as exc:
+        warnings.warn(f"{exc.problem}: running the {jobs} runs in this process instead of "
+                      f"{workers} workers", stacklevel=3)
+        return None
 
 
 WORKER_DIED = ("its worker process died twice (killed by a signal: out of memory, or the "
@@ -158,28 +186,30 @@ WORKER_DIED = ("its worker process died twice (killed by a signal: out of memory
 
 
 def _run_on_pools(jobs: Sequence[Job], todo: list[int], settings: RunSettings, finished,
-                  workers: int) -> None:
+                  workers: int, inline: bytes = b"") -> None:
     """The jobs on a local process pool. A worker killed from outside (the OOM killer's
     SIGKILL, a segfault) breaks the whole pool: every job not yet finished raises
     BrokenProcessPool, and concurrent.futures cannot tell which job was on the dead worker.
     So what finished is kept, and the rest run again in a fresh pool; if that pool breaks
     too, each remaining job runs alone in a pool of its own, and the one whose worker dies
     again becomes a FailedRun: only its own run is lost."""
-    left = _run_pool(jobs, todo, settings, finished, min(workers, len(todo)))
+    left = _run_pool(jobs, todo, settings, finished, min(workers, len(todo)), inline)
     if left:
-        left = _run_pool(jobs, left, settings, finished, min(workers, len(left)))
+        left = _run_pool(jobs, left, settings, finished, min(workers, len(left)), inline)
     for i in left:
-        if _run_pool(jobs, [i], settings, finished, 1):
+        if _run_pool(jobs, [i], settings, finished, 1, inline):
             finished(i, FailedRun(jobs[i].scenario.name, jobs[i].seed, WORKER_DIED))
 
 
 def _run_pool(jobs: Sequence[Job], todo: list[int], settings: RunSettings, finished,
-              workers: int) -> list[int]:
+              workers: int, inline: bytes = b"") -> list[int]:
     """One pool over `todo`; returns the jobs left unfinished because a worker died."""
+    import multiprocessing
     from concurrent.futures.process import BrokenProcessPool
 
+    context = multiprocessing.get_context(settings.start_method)
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
-                               initargs=(settings.effect_modules,))
+                               initargs=(settings.effect_modules, inline), mp_context=context)
     done: set[int] = set()
     try:
         futures = {pool.submit(_run_job, jobs[i]): i

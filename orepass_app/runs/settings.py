@@ -54,6 +54,9 @@ class RunSettings:
     address: str | None = None          # the Dask scheduler, with executor "dask"
     cache: object = None                # a cache.RunCache, or None: every run computed afresh
     effect_modules: tuple[str, ...] = ()    # user effect files (absolute paths), loaded
+    # how the local pool starts its workers: None = Python's default for the platform (fork
+    # on Linux before 3.14, spawn on macOS and Windows); "spawn" / "forkserver" / "fork"
+    start_method: str | None = None
 
     def __post_init__(self) -> None:
         if self.executor not in EXECUTORS:
@@ -66,6 +69,13 @@ class RunSettings:
             raise InputError("", "--address", "only with --executor dask")
         if self.executor == "dask":
             check_dask_address(self.address)
+        if self.start_method is not None:
+            import multiprocessing
+
+            methods = multiprocessing.get_all_start_methods()
+            if self.start_method not in methods:
+                raise InputError("", "start_method", f"{self.start_method!r} is not one of "
+                                                     f"{', '.join(methods)} on this platform")
 
     @property
     def processes(self) -> int:

@@ -90,6 +90,18 @@ class Comparison:
     def agrees(self) -> bool:
         return not self.failures and not self.systematic
 
+    def table(self) -> list[dict]:
+        """One row per measured value, worst first (tables.comparison_rows)."""
+        from ..tables import comparison_rows
+
+        return comparison_rows(self)
+
+    def to_pandas(self):
+        """`table()` as a pandas DataFrame."""
+        from ..tables import to_pandas
+
+        return to_pandas(self.table())
+
     def to_json_dict(self) -> dict:
         return dict(study=self.study, measurements=self.measurements,
                     rows=[dict(asdict(r), direction=r.direction) for r in self.rows],

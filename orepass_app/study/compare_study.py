@@ -2,8 +2,9 @@
 
 With an output directory: DIR/compare.json and DIR/compare.rrd, the recording holding each
 case's representative run (its first seed, run again here into the recording: same seed, same
-result). Stale ones go first, so they never pass for this comparison's; compare.json is written
-before the recording, so a recording that cannot be written (exit 74) leaves the numbers.
+result), and compare.csv / compare.parquet, a row per measured value. Stale ones go first, so
+they never pass for this comparison's; the numbers are written before the recording, so a
+recording that cannot be written (exit 74) leaves the numbers.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from ..recording.compare_recording import compare_recording
 from ..runs.ensemble import run_study
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
+from ..tables import write_tables
 from .compare import Comparison, compare
 from .measurements import load_study_and_measurements, one_seed_notice
 from .scatter import pilot_scatter
@@ -28,7 +30,8 @@ def compare_study(study_ref: str | Path, measurements: str | Path | None,
     study, meas = load_study_and_measurements(study_ref, measurements)
     if out_dir is not None:
         check_reachable(settings)           # before compare.json goes, not after
-        prepare_out_dir(out_dir, "compare.json", "compare.rrd")
+        prepare_out_dir(out_dir, "compare.json", "compare.csv", "compare.parquet",
+                        "compare.rrd")
     for notice in [*meas.notices, one_seed_notice(study, seeds)]:
         if notice:
             watch.notice(notice)
@@ -42,6 +45,7 @@ def compare_study(study_ref: str | Path, measurements: str | Path | None,
     watch.ready(cmp)
     if out_dir is not None:
         write_json_atomic(out_dir / "compare.json", cmp.to_json_dict())   # the numbers first:
+        write_tables(out_dir, "compare", cmp.table())
         record_comparison(out_dir / "compare.rrd", study, cmp, ensembles)  # a full disk keeps them
     return cmp
 

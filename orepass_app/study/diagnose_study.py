@@ -1,6 +1,7 @@
 """`orepass diagnose`: which effect is missing, with its outputs and what an interrupt keeps.
 
-Outputs in the output directory: diagnose.json and diagnose.rrd. On Ctrl-C the baseline and
+Outputs in the output directory: diagnose.json, diagnose.csv / diagnose.parquet (a row per
+candidate and parameter) and diagnose.rrd. On Ctrl-C the baseline and
 the candidates fitted so far go to diagnose.partial.json (no verdict); the finished runs are
 in the run cache, so the same command started again goes on where this one stopped.
 """
@@ -15,6 +16,7 @@ from ..recording.atomic import prepare_out_dir, write_json_atomic
 from ..recording.diagnose_recording import write_diagnose_recording
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
+from ..tables import diagnosis_rows, write_tables
 from .diagnose import diagnose, planned_evaluations
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
@@ -34,7 +36,8 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                          f"available: {', '.join(sorted(available()))}")
     if out_dir is not None:
         check_reachable(settings)           # before diagnose.json goes, not after
-        prepare_out_dir(out_dir, "diagnose.json", "diagnose.rrd")
+        prepare_out_dir(out_dir, "diagnose.json", "diagnose.csv", "diagnose.parquet",
+                        "diagnose.rrd")
     for notice in [*meas.notices, one_seed_notice(study, seeds)]:
         if notice:
             watch.notice(notice)
@@ -63,5 +66,6 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     watch.ready(result)
     if out_dir is not None:
         write_json_atomic(out_dir / "diagnose.json", result)
+        write_tables(out_dir, "diagnose", diagnosis_rows(result))
         write_diagnose_recording(out_dir / "diagnose.rrd", result)
     return result

@@ -81,6 +81,37 @@ class Study:
         n = case.seeds if count is None else count
         return list(range(self.first_seed, self.first_seed + n))
 
+    # the Python API's verbs (orepass_app.api), so a notebook reads study.compare(...)
+    @staticmethod
+    def load(ref) -> "Study":
+        """A study file, or a shipped study name ("quick", "lopes2019")."""
+        return load_study(ref)
+
+    def compare(self, measurements=None, **kw):
+        """api.compare on this study: a Comparison."""
+        from ..api import compare
+        return compare(self, measurements, **kw)
+
+    def diagnose(self, measurements=None, candidates=None, **kw):
+        """api.diagnose on this study: a Diagnosis."""
+        from ..api import diagnose
+        return diagnose(self, measurements, candidates, **kw)
+
+    def calibrate(self, measurements=None, **kw):
+        """api.calibrate on this study: a Calibration."""
+        from ..api import calibrate
+        return calibrate(self, measurements, **kw)
+
+    def sweep(self, params: list[str], **kw):
+        """api.sweep on this study: a Sweep."""
+        from ..api import sweep
+        return sweep(self, params, **kw)
+
+    def synth(self, csv, **kw) -> dict:
+        """api.synth on this study: measurements written to `csv`, the truth returned."""
+        from ..api import synth
+        return synth(self, csv, **kw)
+
     def with_material(self, material: dict[str, float]) -> "Study":
         """The same study with [material] fields changed in every case (calibration)."""
         cases = tuple(dataclasses.replace(c, scenario=c.scenario.with_overrides(
@@ -130,7 +161,10 @@ def _scenario_path(base: Path, name: str, suffix: str = ".toml", source: str = "
 
 
 def load_study(path: str | Path) -> Study:
-    """Read and validate a study file; every problem is an InputError naming file and field."""
+    """Read and validate a study file; every problem is an InputError naming file and field.
+    A Study is returned as it is (the API's functions take either)."""
+    if isinstance(path, Study):
+        return path
     path = check_path(path, "file", str(path))
     if path.is_dir() and not (SCENARIO_DIR / str(path) / "study.toml").is_file():
         raise InputError(str(path), "file", "is a directory, not a study .toml file")

@@ -110,7 +110,7 @@ def run_sweep(study_ref, axes: list[Axis], settings, *, seeds: int | None = None
     study = load_study(study_ref)
     if out_dir is not None:
         check_reachable(settings)           # before sweep.json goes, not after
-        prepare_out_dir(out_dir, "sweep.json")
+        prepare_out_dir(out_dir, "sweep.json", "sweep.csv", "sweep.parquet")
     points = grid(axes)
     rows: list[dict] = []
 
@@ -135,5 +135,8 @@ def run_sweep(study_ref, axes: list[Axis], settings, *, seeds: int | None = None
             write_json_atomic(partial, data(False))
         raise Interrupted(len(rows), len(points) * len(study.cases), partial) from None
     if out_dir is not None:
+        from ..tables import sweep_rows, write_tables
+
         write_json_atomic(out_dir / "sweep.json", data(True))
+        write_tables(out_dir, "sweep", sweep_rows(data(True)))
     return data(True)

@@ -89,12 +89,13 @@ def write_synthetic_measurements(study_ref, hidden: tuple, out_file: Path, setti
 
     study = load_study(study_ref)
     if not out_file.parent.is_dir():
-        raise InputError("", "--out", f"{out_file.parent} is not a directory")
+        raise InputError("", "--csv", f"{out_file.parent} is not a directory")
     truth_path = out_file.with_name(out_file.name + ".truth.json")
     for path in (out_file, truth_path):     # before the runs, not when writing after them
         if path.is_dir():
-            raise InputError("", "--out", f"{path} is a directory: --out names the "
-                                          f"measurement CSV to write (e.g. {path}/m.csv)")
+            raise InputError("", "--csv", f"{path} is a directory: --csv names the "
+                                          f"measurement CSV to write (e.g. {path}/m.csv; "
+                                          f"--out DIR writes DIR/measurements.csv)")
     truth_model = dataclasses.replace(study.with_effects(hidden), first_seed=TRUTH_FIRST_SEED)
     failures: list = []
     with watch.ensemble(truth_model, seeds) as track:

@@ -1,0 +1,268 @@
+"""The Python API: what the command line does, as functions that return objects and print
+nothing (for notebooks and scripts; the `orepass` commands are built on these).
+
+    import orepass_app as op
+
+    result = op.run("quick/medium", seed=1)          # a RunResult
+    result.to_pandas("probes")                       # its probe time series
+    study = op.Study.load("quick")
+    cmp = study.compare("m.csv", seeds=2)            # a Comparison; cmp.to_pandas()
+    dia = study.diagnose("m.csv", candidates=["plate_friction", "air_drag"])
+    dia.verdict["text"], dia.to_pandas()
+
+Every function that runs ensembles takes the runner's settings as keywords: `workers` (0 =
+one per core, 1 = this process), `cache` (True: the run cache of `orepass cache info`; False:
+every run afresh; or a RunCache), `executor` / `address` (a Dask cluster), `effect_modules`
+(user effect files), `start_method` (the pool's; None = the platform's), or a ready
+`settings=RunSettings(...)`. An effect class defined and registered in a notebook cell goes to
+the worker processes by value (effects.base.inline_blob), whatever the start method.
+
+Bad input raises orepass_app.errors.InputError (its message names the file, the field and
+the allowed range), a run that left the valid range PhysicsError; Ctrl-C raises
+KeyboardInterrupt after the finished runs are cached.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import tables
+from .engine.scenario import Scenario
+from .engine.simulation import RunResult
+from .runs.settings import RunSettings
+from .study.compare import Comparison
+from .study.study_file import Study
+from .study.watch import Watcher
+
+__all__ = ["Calibration", "Comparison", "Diagnosis", "RunResult", "RunSettings", "Scenario",
+           "Study", "Sweep", "calibrate", "compare", "diagnose", "load_measurements",
+           "load_scenario", "load_study", "run", "run_settings", "sweep", "synth"]
+
+
+def run_settings(settings: RunSettings | None = None, *, workers: int = 0,
+                 cache=True, executor: str = "local", address: str | None = None,
+                 effect_modules=(), start_method: str | None = None) -> RunSettings:
+    """The runner's settings from keywords (checked; user effect files loaded), or
+    `settings` as given."""
+    import dataclasses
+
+    from .runs.cache import RunCache
+
+    if settings is not None:
+        return settings
+    built = RunSettings.from_options(workers=workers, executor=executor, address=address,
+                                     use_cache=cache is not False,
+                                     effect_modules=effect_modules)
+    if cache is not True and cache is not False:
+        built = dataclasses.replace(built, cache=cache if isinstance(cache, RunCache) else
+                                    RunCache(cache))        # a RunCache, or its folder
+    return dataclasses.replace(built, start_method=start_method) if start_method else built
+
+
+def load_scenario(ref: str | Path | Scenario) -> Scenario:
+    """A scenario file, or a shipped name such as "lopes2019/gravel1" (`orepass scenarios`)."""
+    from .engine.scenario import load_scenario as load
+    from .shipped import resolve_scenario
+
+    return ref if isinstance(ref, Scenario) else load(resolve_scenario(str(ref)))
+
+
+def load_study(ref: str | Path | Study) -> Study:
+    """A study file, or a shipped study name ("quick", "lopes2019")."""
+    from .study.study_file import load_study as load
+
+    return load(ref)
+
+
+def load_measurements(path: str | Path, study: str | Path | Study):
+    """A measurement CSV, checked against the study's cases and probes."""
+    from .study.measurements import load_measurements as load
+
+    return load(path, load_study(study))
+
+
+def run(scenario: str | Path | Scenario, seed: int = 1, *, flow_time: float | None = None,
+        out_dir: str | Path | None = None, vtk: bool = False,
+        on_progress=None) -> RunResult:
+    """One run: fill, settle, release, flow. With `out_dir`: result.json, recording.rrd and
+    the series tables there, as `orepass run` writes them (`vtk`: and a ParaView time series
+    in out_dir/vtk). Same scenario + seed = same result."""
+    if out_dir is None:
+        if vtk:
+            raise ValueError("vtk=True needs out_dir: the VTK files go to out_dir/vtk")
+        from .engine.simulation import run as simulate
+
+        return simulate(load_scenario(scenario), seed, flow_time=flow_time,
+                        on_progress=on_progress)
+    from .recording.recorded_run import recorded_run
+
+    return recorded_run(load_scenario(scenario), seed, Path(out_dir), flow_time=flow_time,
+                        vtk=vtk, on_start=(lambda *_: on_progress) if on_progress else None)
+
+
+def _settings(settings: RunSettings | None, runner: dict) -> RunSettings:
+    if settings is not None and runner:
+        raise TypeError(f"give settings= or the runner keywords ({', '.join(runner)}), not "
+                        f"both")
+    return run_settings(settings, **runner)
+
+
+def compare(study: str | Path | Study, measurements=None, *, seeds: int | None = None,
+            out_dir: str | Path | None = None, watch: Watcher | None = None,
+            settings: RunSettings | None = None, **runner) -> Comparison:
+    """Every case over its seeds against the measurements (default: the study's file).
+    `out_dir`: compare.json, compare.csv, compare.parquet and compare.rrd there."""
+    from .study.compare_study import compare_study
+
+    return compare_study(study, measurements, _settings(settings, runner), seeds=seeds,
+                         out_dir=_folder(out_dir), watch=watch or Watcher())
+
+
+@dataclass
+class Diagnosis:
+    """`diagnose`'s answer: the baseline, the candidates best first, the verdict."""
+
+    data: dict = field(repr=False)
+
+    @property
+    def verdict(self) -> dict:
+        return self.data["verdict"]
+
+    @property
+    def status(self) -> str:
+        """nothing_missing | explained | unexplained"""
+        return self.data["verdict"]["status"]
+
+    @property
+    def baseline(self) -> dict:
+        return self.data["baseline"]
+
+    @property
+    def candidates(self) -> list[dict]:
+        return self.data["candidates"]
+
+    def table(self) -> list[dict]:
+        return tables.diagnosis_rows(self.data)
+
+    def to_pandas(self):
+        """One row per candidate and fitted parameter (the baseline first)."""
+        return tables.to_pandas(self.table())
+
+    def to_json_dict(self) -> dict:
+        return self.data
+
+    def __repr__(self) -> str:
+        return f"Diagnosis({self.status}: {self.verdict['text']})"
+
+
+def diagnose(study: str | Path | Study, measurements=None, candidates: list[str] | None = None,
+             *, seeds: int | None = None, out_dir: str | Path | None = None,
+             watch: Watcher | None = None, settings: RunSettings | None = None,
+             **runner) -> Diagnosis:
+    """Which effect is missing: each candidate (default: every physics and value effect)
+    fitted within its bounds, ranked by BIC, and a verdict."""
+    from .study.diagnose_study import diagnose_study
+
+    return Diagnosis(diagnose_study(study, measurements, candidates,
+                                    _settings(settings, runner), seeds=seeds,
+                                    out_dir=_folder(out_dir), watch=watch or Watcher()))
+
+
+@dataclass
+class Calibration:
+    """`calibrate`'s answer: the start, the best values, every iteration."""
+
+    data: dict = field(repr=False)
+
+    @property
+    def best(self) -> dict:
+        return self.data["best"]
+
+    @property
+    def start(self) -> dict:
+        return self.data["start"]
+
+    @property
+    def calibrated_study(self) -> Path:
+        return Path(self.data["calibrated_study"])
+
+    def table(self) -> list[dict]:
+        return tables.history_rows(self.data)
+
+    def to_pandas(self):
+        """One row per iteration: the values tried, score and chi-square."""
+        return tables.to_pandas(self.table())
+
+    def to_json_dict(self) -> dict:
+        return self.data
+
+    def __repr__(self) -> str:
+        return (f"Calibration({self.best['values']}, score {self.start['score']} -> "
+                f"{self.best['score']})")
+
+
+def calibrate(study: str | Path | Study, measurements=None, *, effects=(), free=(),
+              out_dir: str | Path, seeds: int | None = None, max_evals: int = 30,
+              watch: Watcher | None = None, settings: RunSettings | None = None,
+              **runner) -> Calibration:
+    """Fit the parameters of `effects` ("NAME" or "NAME:param=start", or EffectSpecs) and the
+    [material] fields `free`; out_dir gets calibrated.toml, calibrate.json and calibrate.rrd."""
+    from .study.calibrate_study import calibrate_study
+
+    specs = _specs(effects, "effects")
+    return Calibration(calibrate_study(study, measurements, specs, list(free),
+                                       _settings(settings, runner),
+                                       out_dir=Path(out_dir), seeds=seeds,
+                                       max_evals=max_evals, watch=watch or Watcher()))
+
+
+@dataclass
+class Sweep:
+    """`sweep`'s answer: per grid point and case, the ensemble's summary."""
+
+    data: dict = field(repr=False)
+
+    def table(self) -> list[dict]:
+        return tables.sweep_rows(self.data)
+
+    def to_pandas(self):
+        return tables.to_pandas(self.table())
+
+    def to_json_dict(self) -> dict:
+        return self.data
+
+
+def sweep(study: str | Path | Study, params: list[str], *, seeds: int | None = None,
+          out_dir: str | Path | None = None, watch: Watcher | None = None,
+          settings: RunSettings | None = None, **runner) -> Sweep:
+    """A what-if grid: `params` like ["cohesion.gamma=0:0.2:3"] (NAME=FROM:TO:N)."""
+    from .study.sweep import parse_axis, run_sweep
+
+    axes = [parse_axis(p) for p in params]
+    return Sweep(run_sweep(study, axes, _settings(settings, runner), seeds=seeds,
+                           out_dir=_folder(out_dir), watch=watch or Watcher()))
+
+
+def synth(study: str | Path | Study, csv: str | Path, *, hide=(), noise: float = 0.0,
+          seeds: int | None = None, noise_seed: int = 0, watch: Watcher | None = None,
+          settings: RunSettings | None = None, **runner) -> dict:
+    """Measurements from a truth model with the `hide` effects added, written to `csv` (the
+    truth beside it as CSV.truth.json); returns the truth."""
+    from .study.synth import write_synthetic_measurements
+
+    return write_synthetic_measurements(study, _specs(hide, "hide"), Path(csv),
+                                        _settings(settings, runner), noise=noise,
+                                        seeds=seeds, noise_seed=noise_seed,
+                                        watch=watch or Watcher())
+
+
+def _specs(effects, where: str) -> tuple:
+    from .effects import EffectSpec
+
+    return tuple(e if isinstance(e, EffectSpec) else EffectSpec.parse(str(e), where)
+                 for e in effects)
+
+
+def _folder(path) -> Path | None:
+    return None if path is None else Path(path)
