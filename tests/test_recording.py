@@ -20,6 +20,8 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+
+from orepass_app.engine.geometry import build_geometry
 import pytest
 import rerun as rr
 
@@ -248,6 +250,9 @@ def test_colours_follow_the_seed_bands(tiny):
 def test_frame_cadence(tiny):
     rrd, res, sc = tiny["rrd"], tiny["json"], tiny["scenario"]
     times = sorted({r[0] for r in rrd.rows("/pass/particles", "Points2D:positions")})
+    t_release = res["sim_time"] - res["flow_time"]
+    assert any(abs(t - t_release) < 1e-9 for t in times)   # the pass as the gate opens
+    times = [t for t in times if abs(t - t_release) > 1e-9]
     assert abs(len(times) - res["sim_time"] * sc.recording.fps) <= 2
     gaps = np.diff(times)
     assert gaps.max() - gaps.min() < 1e-9                  # one frame every n steps
@@ -304,19 +309,44 @@ def test_walls_events_summary_probes(tiny):
 
 
 def test_blueprint_is_sent(tiny):
-    reader = tiny["rrd"].reader
+    """The default layout, then one fitted to the pass (the run's start), then the last, which
+    also selects the flow on the time panel and plays it in a loop (the run's end)."""
+    reader, res = tiny["rrd"].reader, tiny["json"]
     bps = reader.blueprints()
-    assert len(bps) == 1 and bps[0].application_id == reader.recordings()[0].application_id
-    views = {}
-    for c in reader.stream(store=bps[0]).to_chunks():
-        rb = c.to_record_batch()
-        if "ViewBlueprint:class_identifier" in rb.schema.names:
+    assert len(bps) == 3
+    assert {bp.application_id for bp in bps} == {reader.recordings()[0].application_id}
+    def chunks(bp):
+        return [c.to_record_batch() for c in reader.stream(store=bp).to_chunks()]
+
+    last = [bp for bp in bps if any("TimePanelBlueprint:time_selection" in rb.schema.names
+                                    for rb in chunks(bp))]
+    assert len(last) == 1
+    views, panel, bounds = {}, {}, []
+    for rb in chunks(last[0]):
+        names = rb.schema.names
+        if "ViewBlueprint:class_identifier" in names:
             kind = rb.column("ViewBlueprint:class_identifier").to_pylist()[0][0]
             origin = rb.column("ViewBlueprint:space_origin").to_pylist()[0][0]
             views.setdefault(kind, []).append(origin)
+        for name in names:
+            if name.startswith("TimePanelBlueprint:"):
+                panel[name.split(":")[1]] = rb.column(name).to_pylist()[0][0]
+            if name == "VisualBounds2D:range":
+                bounds.append(rb.column(name).to_pylist()[0][0])
+    assert panel["timeline"] == "sim_time" and panel["loop_mode"] == 2      # Selection
+    t_release = res["sim_time"] - res["flow_time"]
+    sel = panel["time_selection"]
+    assert sel["min"] == pytest.approx(t_release * 1e9, abs=1e3)
+    assert sel["max"] == pytest.approx(res["sim_time"] * 1e9, abs=1e3)
+    (x0, x1), (y0, y1) = bounds[0]["x_range"], bounds[0]["y_range"]
+    top = build_geometry(tiny["scenario"]).rise
+    # the view holds the pass (y is flipped: /pass is logged y down) and little above it,
+    # not the feed box standing on its top
+    assert -1.2 * top < y0 < -top and 0 < y1 < 0.2 * top
     assert views["2D"] == ["/"]
     assert {"/probes", "/discharge", "/settle/unbalanced_ratio",
             "/settle/kinetic_energy"} <= set(views["TimeSeries"])
+    assert x0 < 0 < x1
     assert views["TextLog"] == ["/events"] and views["TextDocument"] == ["/summary"]
 
 

@@ -221,6 +221,8 @@ class Simulation:
         self.discharge.observe(fr)
         if self.recorder:
             self.recorder.release(fr, self.n_release)
+            self.recorder.frame(fr, self.band)  # the pass at the gate's opening: where a
+                                                # recording opens (flow_time 0)
 
     def remove_outflow(self, fr: Frame) -> None:
         """The seed's `monitor`: delete the disks that fell below the outlet, before any

@@ -170,7 +170,15 @@ def _log_bars(rec, study, cmp: Comparison) -> None:
                                                     color=MODEL_COLOUR), static=True)
 
 
-def compare_blueprint(study, cmp: Comparison) -> rrb.Blueprint:
+def compare_blueprint(study, cmp: Comparison, flow_end: float | None = None
+                      ) -> rrb.Blueprint:
+    """A summary tab, then a tab per case: its representative run (the view fitted to its
+    pass) beside the measured and model series. `flow_end`: the longest representative run's
+    flow time, s; the time panel then selects the flow and plays it in a loop, so the
+    recording opens on the flow, not on its last frame."""
+    from ..engine.geometry import build_geometry
+    from .run_recording import _time_range, pass_bounds
+
     tabs = [rrb.Horizontal(
         rrb.Vertical(rrb.TextDocumentView(origin="/summary/failures", name="where it fails"),
                      rrb.TextDocumentView(origin="/summary/table", name="table, worst first"),
@@ -195,15 +203,21 @@ def compare_blueprint(study, cmp: Comparison) -> rrb.Blueprint:
         plots.append(rrb.TimeSeriesView(origin=f"/cases/{case.name}/run/probes",
                                         name="representative run: probe speeds (m/s)",
                                         plot_legend=rrb.Corner2D.RightTop))
+        x_range, y_range = pass_bounds(build_geometry(case.scenario))
         tabs.append(rrb.Horizontal(
             rrb.Spatial2DView(origin=f"/cases/{case.name}/run",
                               contents=f"/cases/{case.name}/run/pass/**",
-                              name=f"{case.name}: run and residuals"),
+                              name=f"{case.name}: run and residuals",
+                              visual_bounds=rrb.VisualBounds2D(x_range=x_range,
+                                                               y_range=y_range)),
             rrb.Vertical(*plots), name=case.name))
     # flow_time: the measured series, the model's and the runs share it (seconds since the
     # gate opened); the time panel opens on it
-    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="flow_time"),
-                         collapse_panels=True)
+    panel = dict(timeline="flow_time", state="collapsed")
+    if flow_end:
+        panel.update(time_selection=_time_range(0.0, flow_end), loop_mode="selection",
+                     play_state="playing")
+    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(**panel), collapse_panels=True)
 
 
 @contextmanager
@@ -235,6 +249,9 @@ def compare_recording(path: Path, study, cmp: Comparison,
                 _log_case_series(rec, case.name, cmp, ensembles[case.name])
                 _log_residual_markers(rec, case, cmp)
             yield run_recorder
+            ends = [ensembles[c.name][0].flow_time for c in study.cases if ensembles[c.name]]
+            if ends and max(ends) > 0:      # the representative runs are these first seeds
+                rr.send_blueprint(compare_blueprint(study, cmp, max(ends)), recording=rec)
             flush_file_sink(rec)
         finally:
             rec.disconnect()

@@ -64,30 +64,59 @@ DRAW_WALLS, DRAW_PARTICLES, DRAW_CONTACTS, DRAW_VELOCITIES, DRAW_PROBES, DRAW_AR
 _SERVING: list = []
 
 
-def blueprint() -> rrb.Blueprint:
-    """The 2D view of the pass beside the plots and the text panels."""
+def blueprint(bounds: tuple | None = None, flow: tuple[float, float] | None = None
+              ) -> rrb.Blueprint:
+    """The 2D view of the pass beside the plots and the text panels. `bounds`: the view's
+    (x range, y range) in the viewer's frame, fitted to the pass (pass_bounds), so the feed
+    box above it does not shrink the pass to a strip before the release; `flow`: the
+    simulated seconds from the release to the end, which the time panel selects and plays in
+    a loop, so the recording opens on the flow rather than on its last, empty frame. The
+    time panel shows seconds (sim_time), not step numbers."""
+    view = dict(visual_bounds=rrb.VisualBounds2D(x_range=bounds[0], y_range=bounds[1])
+                ) if bounds else {}
+    panel = dict(timeline="sim_time")
+    if flow is not None:
+        panel.update(time_selection=_time_range(*flow),
+                     loop_mode="selection", play_state="playing")
     return rrb.Blueprint(
         rrb.Horizontal(
             # origin "/" so the y-flip logged on /pass applies to everything drawn
-            rrb.Spatial2DView(origin="/", contents="/pass/**", name="ore pass"),
+            rrb.Spatial2DView(origin="/", contents="/pass/**", name="ore pass", **view),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="/probes", name="probe downward speed (m/s)"),
+                rrb.TimeSeriesView(origin="/probes", name="probe downward speed (m/s)",
+                                   plot_legend=rrb.PlotLegend(visible=True)),
                 rrb.TimeSeriesView(origin="/discharge", name="discharged mass (kg)"),
-                rrb.Horizontal(
+                rrb.Tabs(
+                    rrb.TextLogView(origin="/events", name="events"),
                     rrb.TimeSeriesView(origin="/settle/unbalanced_ratio",
                                        name="settling: mean unbalanced force ratio"),
                     rrb.TimeSeriesView(origin="/settle/kinetic_energy",
                                        name="settling: kinetic energy (J/kg)"),
-                ),
-                rrb.Tabs(
-                    rrb.TextLogView(origin="/events", name="events"),
                     rrb.TextDocumentView(origin="/summary", name="summary"),
                 ),
+                row_shares=[3, 2, 2],
             ),
             column_shares=[1, 1],
         ),
+        rrb.TimePanel(state="collapsed", **panel),
         collapse_panels=True,
     )
+
+
+def _time_range(t0: float, t1: float):
+    """A selection on a duration timeline, in its nanoseconds."""
+    from rerun.encodings import AbsoluteTimeRange
+
+    return AbsoluteTimeRange(min=int(t0 * 1e9), max=int(t1 * 1e9))
+
+
+def pass_bounds(geom, margin: float = 0.08) -> tuple[list[float], list[float]]:
+    """The pass without its feed box, in the viewer's frame (y flipped: /pass is logged with
+    y down), with `margin` of its height around it."""
+    pts = np.array([p for wall in geom.walls(with_box=False) for p in (wall.a, wall.b)])
+    (x0, y0), (x1, y1) = pts.min(axis=0), pts.max(axis=0)
+    pad = margin * max(x1 - x0, y1 - y0)
+    return [float(x0 - pad), float(x1 + pad)], [float(-y1 - pad), float(-y0 + pad)]
 
 
 def force_style(force: np.ndarray, d_min: float) -> tuple[np.ndarray, np.ndarray]:
@@ -234,8 +263,12 @@ class RerunRecorder:
         self._d_min = float(2 * world.radius.min()) if len(world.radius) else 0.01
         self._outlines = (padded_outlines(world.shapes.outline)
                           if world.shapes is not None and len(world.radius) else None)
+        self.rec.reset_time()       # a case after another in one stream starts clean
         self.rec.set_time("sim_time", duration=world.time)
         self.rec.set_time("step", sequence=world.steps)
+        self._bounds = pass_bounds(world.geom)
+        if self._owned:
+            rr.send_blueprint(blueprint(self._bounds), recording=self.rec)
         self._log_walls()
 
     def _log_walls(self) -> None:
@@ -246,6 +279,8 @@ class RerunRecorder:
                                                     colors=WALL_COLOUR, draw_order=DRAW_WALLS))
 
     def _time(self, fr: Frame) -> None:
+        if fr.t_flow is None:       # fill and settle: no flow_time (nor a previous case's)
+            self.rec.reset_time()
         self.rec.set_time("sim_time", duration=fr.t)
         self.rec.set_time("step", sequence=fr.step)
         if fr.t_flow is not None:       # after the release: seconds since the gate opened
@@ -313,6 +348,7 @@ class RerunRecorder:
                        f"pass")
 
     def settle_point(self, t: float, ratio: float, ke: float) -> None:
+        self.rec.reset_time()
         self.rec.set_time("sim_time", duration=t)
         self.rec.set_time("step", sequence=self.world.steps)
         if math.isfinite(ratio):
@@ -358,6 +394,9 @@ class RerunRecorder:
                                                         # previous row's level at this time
         rec.log(self.prefix + "/summary", rr.TextDocument(summary_markdown(result), media_type="text/markdown"),
                 static=True)
+        if self._owned and result.flow_time > 0:    # open on the flow, played in a loop
+            rr.send_blueprint(blueprint(self._bounds, (self._t_release, result.sim_time)),
+                              recording=rec)
 
     # -- lifetime -------------------------------------------------------------------------
     def _flush(self) -> None:

@@ -46,13 +46,19 @@ def compare_study(study_ref: str | Path, measurements: str | Path | None,
     if out_dir is not None:
         write_json_atomic(out_dir / "compare.json", cmp.to_json_dict())   # the numbers first:
         write_tables(out_dir, "compare", cmp.table())
-        record_comparison(out_dir / "compare.rrd", study, cmp, ensembles)  # a full disk keeps them
+        record_comparison(out_dir / "compare.rrd", study, cmp, ensembles,  # a full disk keeps
+                          watch)                                            # the numbers
     return cmp
 
 
-def record_comparison(path: Path, study, cmp: Comparison, ensembles: dict) -> Path:
-    """compare.rrd: the comparison and, streaming into it, each case's representative run."""
-    with compare_recording(path, study, cmp, ensembles) as run_recorder:
+def record_comparison(path: Path, study, cmp: Comparison, ensembles: dict,
+                      watch: Watcher = Watcher()) -> Path:
+    """compare.rrd: the comparison and, streaming into it, each case's representative run
+    (run again here, in this process: progress says so, a run per case)."""
+    with compare_recording(path, study, cmp, ensembles) as run_recorder, \
+            watch.runs(len(study.cases), f"recording {path.name}") as track:
         for case in study.cases:
-            run(case.scenario, study.seeds(case)[0], recorder=run_recorder(case))
+            result = run(case.scenario, study.seeds(case)[0], recorder=run_recorder(case))
+            if track.on_run:
+                track.on_run(result, False)
     return path
