@@ -9,7 +9,7 @@ __version__ = "0.2.0"
 
 _API = ("Calibration", "Comparison", "Diagnosis", "RunResult", "RunSettings", "Scenario",
         "Study", "Sweep", "calibrate", "compare", "diagnose", "load_measurements",
-        "load_scenario", "load_study", "run", "run_settings", "sweep", "synth")
+        "load_scenario", "load_study", "run", "run_settings", "show", "sweep", "synth")
 _EFFECTS = ("Effect", "EffectSpec", "Param", "register")
 
 __all__ = ["__version__", *_API, *_EFFECTS]

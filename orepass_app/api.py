@@ -37,7 +37,7 @@ from .study.watch import Watcher
 
 __all__ = ["Calibration", "Comparison", "Diagnosis", "RunResult", "RunSettings", "Scenario",
            "Study", "Sweep", "calibrate", "compare", "diagnose", "load_measurements",
-           "load_scenario", "load_study", "run", "run_settings", "sweep", "synth"]
+           "load_scenario", "load_study", "run", "run_settings", "show", "sweep", "synth"]
 
 
 def run_settings(settings: RunSettings | None = None, *, workers: int = 0,
@@ -255,6 +255,22 @@ def synth(study: str | Path | Study, csv: str | Path, *, hide=(), noise: float =
                                         _settings(settings, runner), noise=noise,
                                         seeds=seeds, noise_seed=noise_seed,
                                         watch=watch or Watcher())
+
+
+def show(recording: str | Path, *, width: int | str = "auto", height: int = 640):
+    """A recording (an .rrd, or a run folder holding recording.rrd) in Rerun's viewer inline
+    in a notebook (rerun-notebook, the `notebook` extra); returns the viewer widget, which the
+    notebook displays as the cell's output."""
+    try:
+        from rerun_notebook import Viewer
+    except ImportError:
+        raise ImportError("show() needs rerun-notebook: pip install 'orepass[notebook]'"
+                          ) from None
+    path = Path(recording)
+    path = path / "recording.rrd" if path.is_dir() else path
+    viewer = Viewer(width=width, height=height)
+    viewer.send_rrd(path.read_bytes())      # queued until the viewer in the page is ready
+    return viewer
 
 
 def _specs(effects, where: str) -> tuple:

@@ -78,6 +78,25 @@ def rerun_cli() -> str | None:
     return str(beside) if beside.exists() else shutil.which("rerun")
 
 
+# Written once the recorder starts (walls, probes, blueprints: about 35 kB); frames beyond it
+# come only from the step loop, where an interrupt ends the run with a partial result.
+STEP_LOOP_BYTES = 100_000
+
+
+def wait_for_step_loop(out: Path, proc, seconds: float = 180) -> None:
+    """Until `orepass run` into `out` is inside its step loop: its recording.rrd.partial holds
+    frames. The file alone is not enough: on a loaded machine the recorder and the fill take
+    seconds after creating it, and an interrupt there ends the run with no result at all."""
+    import time
+
+    partial = out / "recording.rrd.partial"
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and proc.poll() is None:
+        if partial.exists() and partial.stat().st_size > STEP_LOOP_BYTES:
+            return
+        time.sleep(0.1)
+
+
 def assert_interrupted_output_sound(out: Path) -> None:
     """What an interrupted `orepass run` leaves: no temporary file, a non-empty recording that
     `rerun rrd verify` accepts (where the rerun command is installed)."""

@@ -12,7 +12,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -134,10 +133,9 @@ def test_sigint_mid_run_leaves_no_complete_looking_result(tmp_path):
          "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         # a shell's background job ignores SIGINT and Python keeps that: restore the default
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.monotonic() + 120         # mid-run: once the recording has started
-    while not (out / "recording.rrd.partial").exists() and time.monotonic() < deadline:
-        time.sleep(0.2)
-    time.sleep(1.0)
+    from rrd_tools import wait_for_step_loop
+
+    wait_for_step_loop(out, proc)             # mid-run: frames are being recorded
     assert proc.poll() is None, "the run ended before the interrupt; use a longer scenario"
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)

@@ -33,19 +33,14 @@ def _default_signals() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def _wait_for(path: Path, proc, seconds: float = 120) -> None:
-    deadline = time.monotonic() + seconds
-    while not path.exists() and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-
-
 def test_sigterm_mid_run_keeps_the_partial_result_and_exits_143(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "result.json").write_text('{"complete": true}')     # stale: must not survive
     proc = _start("run", "lopes2019/gravel1", "--out", out, "--quiet")
-    _wait_for(out / "recording.rrd.partial", proc)             # mid-run: the recording began
-    time.sleep(1.0)
+    from rrd_tools import wait_for_step_loop
+
+    wait_for_step_loop(out, proc)                               # mid-run: frames recorded
     assert proc.poll() is None, "the run ended before the signal; use a longer scenario"
     proc.send_signal(signal.SIGTERM)
     stdout, stderr = proc.communicate(timeout=60)
