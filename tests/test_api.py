@@ -192,13 +192,13 @@ def test_an_effect_defined_in_main_reaches_a_spawn_pool(tiny_study, tmp_path):
 
 
 def test_a_redefined_main_effect_is_a_new_cache_key():
-    """A notebook cell run again with other physics under the same name must not hit the
-    runs of the first definition in the cache."""
+    """A notebook cell run again with other physics under the same name, or with another
+    value of a constant it reads, must not hit the runs of the first definition."""
     from orepass_app.effects import Effect, Param, register
     from orepass_app.effects.base import _REGISTRY, inline_digest
 
-    def define(body: str):
-        ns = {"Effect": Effect, "Param": Param, "__name__": "__main__"}
+    def define(body: str, k: float = 1.0):
+        ns = {"Effect": Effect, "Param": Param, "__name__": "__main__", "K": k}
         exec(textwrap.dedent(f"""
             class Cell(Effect):
                 name = "cell_effect"
@@ -211,8 +211,32 @@ def test_a_redefined_main_effect_is_a_new_cache_key():
     try:
         define("pass")
         first = inline_digest(["cell_effect"])
+        assert inline_digest(["cell_effect"]) == first          # the same class: the same key
         define("world.add_force(None)")
         assert len(first) == 1 and inline_digest(["cell_effect"]) != first
+        define("return K")
+        with_k = inline_digest(["cell_effect"])
+        define("return K", k=2.0)
+        assert inline_digest(["cell_effect"]) != with_k
         assert inline_digest(["air_drag"]) == []        # a built-in has a name, not a body
     finally:
         _REGISTRY.pop("cell_effect", None)
+
+
+def test_a_notebook_cell_run_twice_may_register_its_effect_again():
+    """In a fresh kernel the first thing registered may be the user's own effect: it must not
+    count as built-in (which would refuse the cell run a second time)."""
+    code = textwrap.dedent('''
+        import orepass_app as op
+        from orepass_app.effects import available
+        for _ in range(2):                   # the same cell, run twice, a run between
+            @op.register
+            class Mine(op.Effect):
+                name = "mine"
+                params = {"c": op.Param(off=0.0, lo=0.0, hi=1.0, unit="-", meaning="x")}
+            available()                      # what a run does: the built-ins load
+        assert available()["mine"] is Mine and "air_drag" in available()
+    ''')
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr

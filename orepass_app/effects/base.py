@@ -134,6 +134,7 @@ def register(cls: type[Effect]) -> type[Effect]:
     """Class decorator: make an effect nameable in scenarios and on the command line."""
     if not cls.name:
         raise ValueError(f"{cls.__name__} has no name")
+    _load_builtins()        # first: a user class registered before them is never "built-in"
     if cls.name in _BUILTIN_NAMES and _REGISTRY.get(cls.name) is not cls:
         # a user file or plugin replacing a built-in would change every scenario that names
         # it, without the scenario saying so
@@ -246,22 +247,20 @@ def register_inline(blob: bytes) -> None:
 
 
 def inline_digest(names) -> list[str]:
-    """What a run's cache key holds of the `__main__` effects among `names`: each one's
-    source (so a class redefined in a notebook under the same name is a new model, not a
-    cache hit), or its pickled bytes where the source is not to be had."""
+    """What a run's cache key holds of the `__main__` effects among `names`: each one pickled
+    by value (its code and the globals it reads), so a class redefined in a notebook under
+    the same name, or one whose module-level constant changed, is a new model, not a cache
+    hit. (A new kernel pickles the same class differently, file names included: a cache
+    miss, never a wrong hit.)"""
     import hashlib
-    import inspect
 
-    out = []
-    for cls in inline_effects(set(names)):
-        try:
-            text = inspect.getsource(cls).encode("utf-8")
-        except (OSError, TypeError):
-            import cloudpickle
+    classes = inline_effects(set(names))
+    if not classes:
+        return []
+    import cloudpickle
 
-            text = cloudpickle.dumps(cls)
-        out.append(f"{cls.name}:{hashlib.sha256(text).hexdigest()}")
-    return sorted(out)
+    return sorted(f"{cls.name}:{hashlib.sha256(cloudpickle.dumps(cls)).hexdigest()}"
+                  for cls in classes)
 
 
 def load_effect_modules(paths) -> tuple[str, ...]:
