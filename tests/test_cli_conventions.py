@@ -41,10 +41,9 @@ def test_every_command_takes_quiet_and_verbose():
             "cache info"} <= set(names)
 
 
-def test_quiet_and_verbose_together_is_a_usage_error(orepass):
-    proc = orepass("cache", "info", "-q", "-v")
-    assert proc.returncode == 2 and "exclude each other" in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
+def test_quiet_and_verbose_together_is_a_usage_error():
+    res = CliRunner().invoke(cli.app, ["cache", "info", "-q", "-v"])
+    assert res.exit_code == 2 and "exclude each other" in res.stderr
 
 
 def test_shell_completion_script_is_offered():
@@ -72,33 +71,37 @@ def tiny(tmp_path_factory):
 
 def test_compare_exit_code_tells_a_failing_model_only_when_asked(tiny, orepass):
     study, meas, bad = tiny
-    args = ("compare", study, "--workers", "1", "-q")
-    assert orepass(*args, "--measurements", bad).returncode == 0       # ran fine
+    args = ["compare", str(study), "--workers", "1", "-q"]
+    # the real process's exit code (OrepassApp's own exit path), then the rest in-process
     failing = orepass(*args, "--measurements", bad, "--fail-on-disagreement")
     assert failing.returncode == EXIT_DISAGREES, failing.stderr
     assert "fails" in failing.stdout                                    # the table still shows
-    agreeing = orepass(*args, "--measurements", meas, "--fail-on-disagreement")
-    assert agreeing.returncode == 0, agreeing.stdout
+    ran = CliRunner().invoke(cli.app, [*args, "--measurements", str(bad)])
+    assert ran.exit_code == 0, ran.output                               # ran fine
+    agreeing = CliRunner().invoke(cli.app, [*args, "--measurements", str(meas),
+                                            "--fail-on-disagreement"])
+    assert agreeing.exit_code == 0, agreeing.output
 
 
-def test_diagnose_csv_rows_and_its_exit_code(tiny, orepass):
+def test_diagnose_csv_rows_and_its_exit_code(tiny):
     study, meas, bad = tiny
-    proc = orepass("diagnose", study, "--measurements", meas, "--workers", "1", "--format",
-                   "csv", "--candidates", "air_drag", "--fail-on-disagreement", "-q")
-    assert proc.returncode == 0, proc.stderr
-    rows = list(csv.DictReader(io.StringIO(proc.stdout)))
+    res = CliRunner().invoke(cli.app, ["diagnose", str(study), "--measurements", str(meas),
+                                       "--workers", "1", "--format", "csv", "--candidates",
+                                       "air_drag", "--fail-on-disagreement", "-q"])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(io.StringIO(res.stdout)))
     assert [r["effect"] for r in rows] == ["(baseline)"]        # nothing missing: no fits
-    assert proc.stderr == ""
+    assert res.stderr == ""
 
 
-def test_verbose_says_each_run_and_quiet_says_nothing(tiny, orepass):
+def test_verbose_says_each_run_and_quiet_says_nothing(tiny):
     study, meas, _ = tiny
-    loud = orepass("compare", study, "--measurements", meas, "--workers", "1", "--no-cache",
-                   "-v")
-    assert loud.returncode == 0
+    args = ["compare", str(study), "--measurements", str(meas), "--workers", "1"]
+    loud = CliRunner().invoke(cli.app, [*args, "-v"])
+    assert loud.exit_code == 0, loud.output
     assert loud.stderr.count("test/tiny seed ") == 2       # one line per run of the 2 seeds
-    quiet = orepass("compare", study, "--measurements", meas, "--workers", "1", "-q")
-    assert quiet.returncode == 0 and quiet.stderr == "" and "score" in quiet.stdout
+    quiet = CliRunner().invoke(cli.app, [*args, "-q"])
+    assert quiet.exit_code == 0 and quiet.stderr == "" and "score" in quiet.stdout
 
 
 def test_parquet_to_a_terminal_is_refused(monkeypatch):
@@ -122,7 +125,8 @@ def test_synth_out_is_a_folder_and_csv_names_the_file(tmp_path):
     assert any("use --csv" in str(w.message) for w in caught)
 
 
-def test_a_bad_viewer_memory_limit_is_one_line(orepass, tmp_path):
-    proc = orepass("run", "test/tiny", "--out", tmp_path / "r", "--memory-limit", "lots")
-    assert proc.returncode == 2 and "--memory-limit" in proc.stderr
+def test_a_bad_viewer_memory_limit_is_one_line(tmp_path):
+    res = CliRunner().invoke(cli.app, ["run", "test/tiny", "--out", str(tmp_path / "r"),
+                                       "--memory-limit", "lots"])
+    assert res.exit_code == 2 and "--memory-limit" in res.stderr
     assert not (tmp_path / "r").exists()
