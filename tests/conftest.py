@@ -59,3 +59,17 @@ def tiny_with(tmp_path):
         return path
 
     return make
+
+
+# The files that take longest (`--durations`: minutes each on 2 cores) go to the workers first,
+# so the default set does not end with one worker on a five-minute file while the other idles
+# (pytest-xdist --dist loadfile hands out whole files in collection order).
+LONG_FILES = ("test_diagnose.py", "test_resume.py", "test_compare.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    def rank(item) -> int:
+        name = Path(str(item.fspath)).name
+        return LONG_FILES.index(name) if name in LONG_FILES else len(LONG_FILES)
+
+    items.sort(key=rank)            # stable: the order within a file, and of the rest, stays
