@@ -120,10 +120,30 @@ def compare(study: str | Path | Study, measurements=None, *, seeds: int | None =
 
 
 @dataclass
-class Diagnosis:
-    """`diagnose`'s answer: the baseline, the candidates best first, the verdict."""
+class _Answer:
+    """A workflow's JSON answer (`data`, as its command writes it), with its rows as a table:
+    `rows` is the tables.py function that makes them."""
 
     data: dict = field(repr=False)
+    rows = None
+
+    def table(self) -> list[dict]:
+        return type(self).rows(self.data)
+
+    def to_pandas(self):
+        """`table()` as a pandas DataFrame."""
+        return tables.to_pandas(self.table())
+
+    def to_json_dict(self) -> dict:
+        return self.data
+
+
+@dataclass(repr=False)
+class Diagnosis(_Answer):
+    """`diagnose`'s answer: the baseline, the candidates best first, the verdict; a row per
+    candidate and fitted parameter (the baseline first)."""
+
+    rows = staticmethod(tables.diagnosis_rows)
 
     @property
     def verdict(self) -> dict:
@@ -142,16 +162,6 @@ class Diagnosis:
     def candidates(self) -> list[dict]:
         return self.data["candidates"]
 
-    def table(self) -> list[dict]:
-        return tables.diagnosis_rows(self.data)
-
-    def to_pandas(self):
-        """One row per candidate and fitted parameter (the baseline first)."""
-        return tables.to_pandas(self.table())
-
-    def to_json_dict(self) -> dict:
-        return self.data
-
     def __repr__(self) -> str:
         return f"Diagnosis({self.status}: {self.verdict['text']})"
 
@@ -169,11 +179,12 @@ def diagnose(study: str | Path | Study, measurements=None, candidates: list[str]
                                     out_dir=_folder(out_dir), watch=watch or Watcher()))
 
 
-@dataclass
-class Calibration:
-    """`calibrate`'s answer: the start, the best values, every iteration."""
+@dataclass(repr=False)
+class Calibration(_Answer):
+    """`calibrate`'s answer: the start, the best values; a row per iteration (the values
+    tried, score and chi-square)."""
 
-    data: dict = field(repr=False)
+    rows = staticmethod(tables.history_rows)
 
     @property
     def best(self) -> dict:
@@ -186,16 +197,6 @@ class Calibration:
     @property
     def calibrated_study(self) -> Path:
         return Path(self.data["calibrated_study"])
-
-    def table(self) -> list[dict]:
-        return tables.history_rows(self.data)
-
-    def to_pandas(self):
-        """One row per iteration: the values tried, score and chi-square."""
-        return tables.to_pandas(self.table())
-
-    def to_json_dict(self) -> dict:
-        return self.data
 
     def __repr__(self) -> str:
         return (f"Calibration({self.best['values']}, score {self.start['score']} -> "
@@ -218,19 +219,10 @@ def calibrate(study: str | Path | Study, measurements=None, *, effects=(), free=
 
 
 @dataclass
-class Sweep:
-    """`sweep`'s answer: per grid point and case, the ensemble's summary."""
+class Sweep(_Answer):
+    """`sweep`'s answer: a row per grid point and case, the ensemble's summary."""
 
-    data: dict = field(repr=False)
-
-    def table(self) -> list[dict]:
-        return tables.sweep_rows(self.data)
-
-    def to_pandas(self):
-        return tables.to_pandas(self.table())
-
-    def to_json_dict(self) -> dict:
-        return self.data
+    rows = staticmethod(tables.sweep_rows)
 
 
 def sweep(study: str | Path | Study, params: list[str], *, seeds: int | None = None,

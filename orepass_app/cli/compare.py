@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Optional
 
@@ -10,9 +9,8 @@ import typer
 from rich.table import Table
 
 from .. import api
-from ..recording.atomic import json_safe
 from .base import EXIT_DISAGREES, app, cell, exit_codes, out
-from .formats import chosen_format, emit_rows, fail_option, format_option
+from .formats import chosen_format, emit, fail_option, format_option
 from .options import MeasurementsFile, Seeds, StudyArg, json_flag, out_option, with_run_settings
 from .progress import ConsoleWatcher
 from .verbosity import say
@@ -77,12 +75,7 @@ def compare_cmd(
         fmt = chosen_format(fmt, as_json)
 
     def render(cmp) -> None:
-        if fmt == "json":
-            typer.echo(json.dumps(json_safe(cmp.to_json_dict()), indent=2))
-        elif fmt == "table":
-            print_comparison(cmp, max_rows)
-        else:
-            emit_rows(cmp.table(), fmt)
+        emit(fmt, cmp.to_json_dict(), lambda: print_comparison(cmp, max_rows), cmp.table)
 
     watch = ConsoleWatcher(on_ready=render)
 

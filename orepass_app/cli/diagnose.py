@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Optional
@@ -11,11 +10,10 @@ import typer
 from rich.table import Table
 
 from .. import api
-from ..recording.atomic import json_safe
 from ..study.watch import Interrupted
 from ..tables import diagnosis_rows
 from .base import EXIT_DISAGREES, app, exit_codes, out
-from .formats import chosen_format, emit_rows, fail_option, format_option
+from .formats import chosen_format, emit, fail_option, format_option
 from .verbosity import say
 from .options import MeasurementsFile, Seeds, StudyArg, comma_list, json_flag, out_option, \
     with_run_settings
@@ -76,12 +74,7 @@ def diagnose_cmd(
         fmt = chosen_format(fmt, as_json)
 
     def render(result: dict) -> None:
-        if fmt == "json":
-            typer.echo(json.dumps(json_safe(result), indent=2))
-        elif fmt == "table":
-            print_diagnosis(result)
-        else:
-            emit_rows(diagnosis_rows(result), fmt)
+        emit(fmt, result, lambda: print_diagnosis(result), lambda: diagnosis_rows(result))
 
     with exit_codes(interrupted):
         dia = api.diagnose(study, measurements, comma_list(candidates) if candidates else None,

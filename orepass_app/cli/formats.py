@@ -3,12 +3,14 @@ result), csv or parquet (the rows, for pandas and spreadsheets; tables.py)."""
 
 from __future__ import annotations
 
+import json
 import sys
-from typing import Annotated
+from typing import Annotated, Callable
 
 import typer
 
 from ..errors import InputError
+from ..recording.atomic import json_safe
 from ..tables import table_bytes
 
 FORMAT_CHOICES = ("table", "json", "csv", "parquet")
@@ -39,8 +41,15 @@ def chosen_format(fmt: str, as_json: bool) -> str:
     return fmt
 
 
-def emit_rows(rows: list[dict], fmt: str) -> None:
-    """The rows on stdout as CSV or Parquet."""
-    sys.stdout.flush()
-    sys.stdout.buffer.write(table_bytes(rows, fmt))
-    sys.stdout.buffer.flush()
+def emit(fmt: str, data: dict, print_table: Callable[[], None],
+         rows: Callable[[], list[dict]]) -> None:
+    """A result on stdout in the chosen format: `data` as JSON, the rich table, or `rows()`
+    as CSV or Parquet."""
+    if fmt == "json":
+        typer.echo(json.dumps(json_safe(data), indent=2))
+    elif fmt == "table":
+        print_table()
+    else:
+        sys.stdout.flush()
+        sys.stdout.buffer.write(table_bytes(rows(), fmt))
+        sys.stdout.buffer.flush()

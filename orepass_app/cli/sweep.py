@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Optional
 
@@ -12,11 +11,10 @@ import typer
 from rich.table import Table
 
 from .. import api
-from ..recording.atomic import json_safe
 from ..study.watch import Interrupted
 from .base import app, cell, exit_codes, out
 from .options import Seeds, StudyArg, json_flag, out_option, with_run_settings
-from .formats import chosen_format, emit_rows, format_option
+from .formats import chosen_format, emit, format_option
 from .progress import ConsoleWatcher
 from .verbosity import say
 
@@ -65,9 +63,4 @@ def sweep_cmd(
                            watch=ConsoleWatcher())
     if out_dir is not None:
         say(f"wrote {out_dir / 'sweep.json'}, sweep.csv and sweep.parquet")
-    if fmt == "json":
-        typer.echo(json.dumps(json_safe(result.data), indent=2))
-    elif fmt == "table":
-        print_sweep(result.data)
-    else:
-        emit_rows(result.table(), fmt)
+    emit(fmt, result.data, lambda: print_sweep(result.data), result.table)
