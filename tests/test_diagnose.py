@@ -31,11 +31,14 @@ from orepass_app.study.synth import TRUTH_FIRST_SEED, synthesize
 REPO = Path(__file__).resolve().parent.parent
 USER_EFFECT = REPO / "docs" / "examples" / "fluid_drag.py"
 STUDY = '[study]\nname = "one"\nseeds = 3\n[[cases]]\nname = "medium"\nscenario = "quick/medium"\n'
+# The recovery test's study: the 450-disk test pass, 2 seeds (half the time of a quick/medium
+# run, 40 runs in all: about 80 s on 2 idle cores against 308 s for quick/medium at 3 seeds).
+TINY_STUDY = '[study]\nname = "tiny"\nseeds = 2\n[[cases]]\nname = "tiny"\nscenario = "test/tiny"\n'
 
 
-def _synth(tmp_path, effects=(), seeds=4):
+def _synth(tmp_path, effects=(), seeds=4, study_text=STUDY):
     path = tmp_path / "study.toml"
-    path.write_text(STUDY)
+    path.write_text(study_text)
     study = load_study(path)
     truth = dataclasses.replace(study.with_effects(effects) if effects else study,
                                 first_seed=TRUTH_FIRST_SEED)
@@ -126,7 +129,8 @@ def test_plain_model_data_gives_nothing_missing(tmp_path):
 
 def test_user_effect_hidden_by_synth_is_named_and_recovered(tmp_path):
     load_effects_module(USER_EFFECT)
-    study, meas = _synth(tmp_path, effects=(EffectSpec.of("fluid_drag", {"c": 5.0}),))
+    study, meas = _synth(tmp_path, effects=(EffectSpec.of("fluid_drag", {"c": 5.0}),), seeds=3,
+                         study_text=TINY_STUDY)
     ev = Evaluator(study, meas, RunSettings(workers=2))
     result = diagnose(ev, ["air_drag", "fluid_drag"])
     v = result["verdict"]
