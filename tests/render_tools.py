@@ -1,8 +1,8 @@
 """A recording opened in Rerun's web viewer in headless Chromium, as a user's browser shows it.
 
-`rerun --serve-web FILE.rrd` serves the file and the viewer; Playwright drives Debian's
-Chromium (software WebGL: SwiftShader) and takes screenshots until the views have drawn or
-the time is up. The checks read pixels: the grains' colour bands in the 2D view's region, and
+The server of `--serve` (`rerun --serve-web FILE.rrd`) serves the file and the viewer;
+Playwright drives Debian's Chromium (software WebGL: SwiftShader) and takes screenshots until
+the views have drawn or the time is up. The checks read pixels: the grains' colour bands in the 2D view's region, and
 coloured plot lines (saturated pixels) in the plots' region; the viewer's own chrome is grey.
 
     python tests/render_tools.py FILE.rrd OUT.png     # one screenshot, for a person to look at
@@ -10,17 +10,15 @@ coloured plot lines (saturated pixels) in the plots' region; the viewer's own ch
 
 from __future__ import annotations
 
-import os
 import shutil
-import signal
 import socket
-import subprocess
 import sys
 import time
-import urllib.parse
 from pathlib import Path
 
 import numpy as np
+
+from orepass_app.recording.viewer_process import serve_recording_files, stop
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 # the machine's closed network refuses Chromium's background connections; SwiftShader draws
@@ -73,21 +71,11 @@ def screenshots(rrd: Path, out: Path, *, timeout_s: float = 240.0, every_s: floa
     from PIL import Image
     from playwright.sync_api import sync_playwright
 
-    rerun = Path(sys.executable).with_name("rerun")
     grpc, web = _free_port(), _free_port()
-    server = subprocess.Popen([str(rerun), "--serve-web", str(rrd), "--bind", "127.0.0.1",
-                               "--port", str(grpc), "--web-viewer-port", str(web)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True)
-    url = (f"http://127.0.0.1:{web}/?url="
-           + urllib.parse.quote(f"rerun+http://127.0.0.1:{grpc}/proxy", safe=""))
+    # the product's own `--serve` path (demo, compare, diagnose, calibrate): it returns once
+    # the web port answers
+    server, url = serve_recording_files([rrd], "127.0.0.1", web, grpc)
     try:
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            with socket.socket() as s:
-                if s.connect_ex(("127.0.0.1", web)) == 0:
-                    break
-            time.sleep(0.5)
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, headless=True,
                                         args=CHROMIUM_ARGS)
@@ -108,8 +96,7 @@ def screenshots(rrd: Path, out: Path, *, timeout_s: float = 240.0, every_s: floa
                     break
             browser.close()
     finally:
-        os.killpg(server.pid, signal.SIGTERM)
-        server.wait(timeout=10)
+        stop(server)
     return shots
 
 

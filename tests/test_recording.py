@@ -480,7 +480,7 @@ def test_spawned_viewer_gone_does_not_break_the_file(tmp_path, monkeypatch):
 
 
 def test_serve_answers_on_loopback_and_survives_close(tmp_path):
-    if not (record._port_free(record.GRPC_PORT) and record._port_free(record.WEB_PORT)):
+    if not (record.port_free(record.GRPC_PORT) and record.port_free(record.WEB_PORT)):
         pytest.skip("ports 9876/9090 are taken")
     recorder = RerunRecorder(tmp_path / "w.rrd", serve=True)
     try:

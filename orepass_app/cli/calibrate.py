@@ -10,6 +10,7 @@ import typer
 from .. import api
 from ..study.calibrate import score_text
 from .base import app, exit_codes, out
+from .serve import with_serve
 from .options import MeasurementsFile, Seeds, StudyArg, comma_list, out_option, with_run_settings
 from .progress import ConsoleWatcher
 from .verbosity import say
@@ -24,6 +25,7 @@ def interrupted(exc) -> str:
 
 @app.command("calibrate")
 @with_run_settings
+@with_serve
 def calibrate_cmd(
     study: StudyArg,
     effect: Optional[list[str]] = typer.Option(None, "--effect", help="EFFECT[:param=start,"
@@ -41,7 +43,7 @@ def calibrate_cmd(
         Path("runs/calibrate"),
         "Output directory (a path): calibrated.toml (the study as fitted), calibrate.json, "
         "calibrate.rrd."),
-    *, settings,
+    *, settings, serve=None,
 ):
     """Fit effect parameters (and material values) to the measurements; watch the error fall."""
     from ..effects import EffectSpec
@@ -61,3 +63,5 @@ def calibrate_cmd(
     toml_path = result["calibrated_study"]
     say(f"wrote {toml_path} (run `orepass compare {toml_path}`), "
         f"{out_dir / 'calibrate.json'}, {out_dir / 'calibrate.rrd'}")
+    if serve:
+        serve.files([out_dir / "calibrate.rrd"])

@@ -11,6 +11,7 @@ from rich.table import Table
 from .. import api
 from .base import EXIT_DISAGREES, app, cell, exit_codes, out
 from .formats import chosen_format, emit, fail_option, format_option
+from .serve import needs_out, with_serve
 from .options import MeasurementsFile, Seeds, StudyArg, json_flag, out_option, with_run_settings
 from .progress import ConsoleWatcher
 from .verbosity import say
@@ -53,6 +54,7 @@ def print_comparison(cmp, max_rows: int) -> None:
 
 @app.command("compare")
 @with_run_settings
+@with_serve
 def compare_cmd(
     study: StudyArg,
     measurements: MeasurementsFile = None,
@@ -68,11 +70,12 @@ def compare_cmd(
                                  "0 = all)."),
     fail: fail_option("the model disagrees with the measurements (a value fails or the "
                       "score lies above its band)") = False,
-    *, settings,
+    *, settings, serve=None,
 ):
     """Run every case over seeds and compare with the measurements: where the model fails."""
     with exit_codes():
         fmt = chosen_format(fmt, as_json)
+        needs_out(serve, out_dir)
 
     def render(cmp) -> None:
         emit(fmt, cmp.to_json_dict(), lambda: print_comparison(cmp, max_rows), cmp.table)
@@ -93,5 +96,7 @@ def compare_cmd(
         rrd = out_dir / "compare.rrd"
         say(f"wrote {out_dir / 'compare.json'}, compare.csv, compare.parquet and {rrd} (open "
             f"with `rerun {rrd}`)")
+    if serve:
+        serve.files([out_dir / "compare.rrd"])
     if fail and not cmp.agrees:
         raise typer.Exit(EXIT_DISAGREES)

@@ -12,9 +12,11 @@ from .base import app, exit_codes, out
 from .options import FlowTime, Seed, check_flow_time, out_option
 from .progress import run_progress
 from .run import interrupted
+from .serve import with_serve
 
 
 @app.command("demo")
+@with_serve
 def demo_cmd(
     out_dir: Path = out_option(
         Path("runs/demo"),
@@ -25,6 +27,7 @@ def demo_cmd(
                                 "(sizes as diameters, density 2630 kg/m3) or pfc_literal (the "
                                 "appendix scripts as written: sizes as radii, density "
                                 "1000 kg/m3)."),
+    *, serve=None,
 ):
     """The seed's three size fractions, each run once; prints a table against Table 2."""
     with exit_codes():
@@ -47,3 +50,5 @@ def demo_cmd(
                "(open with `rerun FILE.rrd`):")
     for c in cases:
         typer.echo(f"  {c.recording}")
+    if serve:
+        serve.files([c.recording for c in cases])

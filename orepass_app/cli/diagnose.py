@@ -18,6 +18,7 @@ from .verbosity import say
 from .options import MeasurementsFile, Seeds, StudyArg, comma_list, json_flag, out_option, \
     with_run_settings
 from .progress import ConsoleWatcher
+from .serve import needs_out, with_serve
 
 
 def print_diagnosis(result: dict) -> None:
@@ -51,6 +52,7 @@ def interrupted(exc) -> str:
 
 @app.command("diagnose")
 @with_run_settings
+@with_serve
 def diagnose_cmd(
     study: StudyArg,
     measurements: MeasurementsFile = None,
@@ -67,11 +69,12 @@ def diagnose_cmd(
         "candidate and parameter) and diagnose.rrd (every evaluation's score per candidate)."),
     fail: fail_option("the model as given fails the measurements (any verdict but "
                       "nothing_missing)") = False,
-    *, settings,
+    *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""
     with exit_codes():
         fmt = chosen_format(fmt, as_json)
+        needs_out(serve, out_dir)
 
     def render(result: dict) -> None:
         emit(fmt, result, lambda: print_diagnosis(result), lambda: diagnosis_rows(result))
@@ -83,5 +86,7 @@ def diagnose_cmd(
     if out_dir is not None:
         say(f"wrote {out_dir / 'diagnose.json'}, diagnose.csv, diagnose.parquet and "
             f"{out_dir / 'diagnose.rrd'}")
+    if serve:
+        serve.files([out_dir / "diagnose.rrd"])
     if fail and dia.status != "nothing_missing":
         raise typer.Exit(EXIT_DISAGREES)

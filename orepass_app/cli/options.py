@@ -18,6 +18,7 @@ from ..engine.scenario import Procedure
 from ..errors import InputError
 from ..paths import check_path
 from .base import exit_codes
+from .option_groups import keyword, with_signature
 
 FLOW_TIME_MAX_S = Procedure.__dataclass_fields__["flow_time_s"].metadata["hi"]
 
@@ -73,22 +74,17 @@ def check_flow_time(flow_time: float | None) -> None:
                                             f"opens)")
 
 
-def _option(name: str, default, annotation) -> inspect.Parameter:
-    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default,
-                             annotation=annotation)
-
-
 RUNNER_OPTIONS = (
-    _option("workers", 0, Workers),
-    _option("effects_module", None, EffectsModules),
-    _option("no_cache", False, Annotated[bool, typer.Option(
+    keyword("workers", 0, Workers),
+    keyword("effects_module", None, EffectsModules),
+    keyword("no_cache", False, Annotated[bool, typer.Option(
         "--no-cache", help="Run everything again instead of reusing finished runs from the "
                            "cache (flag; see `orepass cache info`).")]),
-    _option("executor", "local", Annotated[str, typer.Option(
+    keyword("executor", "local", Annotated[str, typer.Option(
         "--executor", help="Where the runs go: local (a process pool on this machine, "
                            "--workers) or dask (an existing Dask distributed cluster at "
                            "--address).")]),
-    _option("address", None, Annotated[Optional[str], typer.Option(
+    keyword("address", None, Annotated[Optional[str], typer.Option(
         "--address", help="The Dask scheduler, e.g. tcp://10.0.0.5:8786 (with --executor "
                           "dask).")]),
 )
@@ -111,7 +107,4 @@ def with_run_settings(command):
                 use_cache=not opts["no_cache"], effect_modules=opts["effects_module"] or ())
         return command(settings=settings, **kwargs)
 
-    with_settings.__signature__ = inspect.Signature(own + list(RUNNER_OPTIONS))
-    with_settings.__name__, with_settings.__doc__ = command.__name__, command.__doc__
-    with_settings.__module__ = command.__module__
-    return with_settings
+    return with_signature(with_settings, command, own + list(RUNNER_OPTIONS))

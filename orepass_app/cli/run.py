@@ -8,7 +8,7 @@ from pathlib import Path
 import typer
 
 from ..recording.recorded_run import recorded_run
-from ..recording.run_recording import GRPC_PORT, WEB_PORT
+from ..recording.viewer_process import GRPC_PORT, WEB_PORT
 from .base import EXIT_INTERRUPTED, app, exit_codes
 from .options import EffectsModules, FlowTime, Seed, check_flow_time, out_option
 from .progress import run_progress

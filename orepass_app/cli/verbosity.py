@@ -15,18 +15,17 @@ from typing import Annotated
 
 import typer
 
+from .option_groups import keyword, with_signature
+
 QUIET, NORMAL, VERBOSE = 0, 1, 2
 _LEVEL = contextvars.ContextVar("orepass_verbosity", default=NORMAL)
 
 _OPTIONS = (
-    inspect.Parameter("quiet", inspect.Parameter.KEYWORD_ONLY, default=False,
-                      annotation=Annotated[bool, typer.Option(
-                          "--quiet", "-q", help="Say nothing as it goes: only the result, "
-                                                "warnings and errors (flag).")]),
-    inspect.Parameter("verbose", inspect.Parameter.KEYWORD_ONLY, default=False,
-                      annotation=Annotated[bool, typer.Option(
-                          "--verbose", "-v", help="Say more as it goes: a line per finished "
-                                                  "run (flag).")]),
+    keyword("quiet", False, Annotated[bool, typer.Option(
+        "--quiet", "-q", help="Say nothing as it goes: only the result, warnings and errors "
+                              "(flag).")]),
+    keyword("verbose", False, Annotated[bool, typer.Option(
+        "--verbose", "-v", help="Say more as it goes: a line per finished run (flag).")]),
 )
 
 
@@ -55,7 +54,4 @@ def with_verbosity(command):
         finally:
             _LEVEL.reset(token)
 
-    with_level.__signature__ = inspect.Signature(own + list(_OPTIONS))
-    with_level.__name__, with_level.__doc__ = command.__name__, command.__doc__
-    with_level.__module__ = command.__module__
-    return with_level
+    return with_signature(with_level, command, own + list(_OPTIONS))

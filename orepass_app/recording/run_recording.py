@@ -27,7 +27,6 @@ series entity (the samples gathered since the previous frame), whatever the part
 from __future__ import annotations
 
 import math
-import socket
 import warnings
 from pathlib import Path
 from urllib.parse import quote
@@ -43,7 +42,8 @@ except ImportError:                     # pragma: no cover - older or newer reru
 
 from ..errors import InputError
 from .rrd_whole import rrd_problem
-from .viewer_process import LOCALHOST, check_bind, serve_web_viewer, spawn_viewer, url_host
+from .viewer_process import (GRPC_PORT, LOCALHOST, WEB_PORT, check_bind, port_free,
+                             serve_web_viewer, spawn_viewer, url_host)
 from .viewer_process import stop as stop_process
 from ..engine.observers import DischargeCounter, Frame, ProbeSampler
 from ..engine.world import World
@@ -54,7 +54,6 @@ WALL_COLOUR = (170, 170, 170)           # light grey: the viewer's background is
 PROBE_COLOUR = (200, 40, 160)
 ARCH_COLOUR = (230, 30, 30)
 VELOCITY_SCALE_S = 0.05                 # an arrow is the distance covered in 50 ms
-GRPC_PORT, WEB_PORT = 9876, 9090
 FLUSH_TIMEOUT_S = 30.0
 # draw order in the 2D view (higher is drawn on top): force chains over the disks
 DRAW_WALLS, DRAW_PARTICLES, DRAW_CONTACTS, DRAW_VELOCITIES, DRAW_PROBES, DRAW_ARCH = (
@@ -169,17 +168,6 @@ def placed_outlines(body_frame: np.ndarray, pos: np.ndarray, angle: np.ndarray) 
     return np.stack([c * x - s * y + pos[:, 0:1], s * x + c * y + pos[:, 1:2]], axis=-1)
 
 
-def _port_free(port: int, bind: str = "127.0.0.1") -> bool:
-    for host in dict.fromkeys((bind, "127.0.0.1", "0.0.0.0")):
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            try:
-                s.bind((host, port))
-            except OSError:
-                return False
-    return True
-
-
 class RerunRecorder:
     """Attached to a run like an OpenMM reporter; writes `path` and optionally streams live.
 
@@ -211,7 +199,7 @@ class RerunRecorder:
         host = url_host(bind)
         if serve:
             for port in (grpc_port, web_port):
-                if not _port_free(port, bind):
+                if not port_free(port, bind):
                     raise InputError("--serve", "port", f"port {port} is already in use (another "
                                                         f"viewer or run?); stop it and retry")
         self._sent: dict[str, int] = {}

@@ -34,6 +34,7 @@ from pathlib import Path
 from ..errors import InputError
 
 LOCALHOST = "127.0.0.1"
+GRPC_PORT, WEB_PORT = 9876, 9090     # rerun's own defaults
 START_TIMEOUT_S = 10.0
 
 
@@ -143,8 +144,27 @@ def stop(proc: subprocess.Popen) -> None:
             proc.wait(timeout=5)
 
 
+def port_free(port: int, bind: str = LOCALHOST) -> bool:
+    """Whether a server could listen on `bind`:`port` (and on the loopback and wildcard
+    addresses, which a server on the same port elsewhere would hold)."""
+    for host in dict.fromkeys((bind, LOCALHOST, "0.0.0.0")):
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                s.bind((host, port))
+            except OSError:
+                return False
+    return True
+
+
 def web_viewer_command(exe: str, bind: str, web_port: int, connect_to: str) -> list[str]:
     return [exe, "--serve-web", "--bind", bind, "--web-viewer-port", str(web_port), connect_to]
+
+
+def file_server_command(exe: str, paths, bind: str, web_port: int,
+                        grpc_port: int) -> list[str]:
+    return [exe, "--serve-web", *map(str, paths), "--bind", bind, "--port", str(grpc_port),
+            "--web-viewer-port", str(web_port)]
 
 
 def native_viewer_command(exe: str, bind: str, port: int,
@@ -179,6 +199,27 @@ def serve_web_viewer(bind: str, web_port: int, connect_to: str) -> subprocess.Po
                   web_port, "--serve", preexec_fn=_die_with_parent, start_new_session=True)
     atexit.register(stop, proc)
     return proc
+
+
+def serve_recording_files(paths, bind: str, web_port: int,
+                          grpc_port: int) -> tuple[subprocess.Popen, str]:
+    """Written recordings served by the `rerun` executable itself (its gRPC server holds
+    them, its web server the viewer), on `bind` only; returns the process (stopped at exit)
+    and the URL that opens them."""
+    from urllib.parse import quote
+
+    exe = viewer_executable()
+    if exe is None:
+        raise InputError("--serve", "web viewer", "the `rerun` executable was not found (it "
+                                                  "comes with rerun-sdk: pip install "
+                                                  "rerun-sdk)")
+    proc = _start(file_server_command(exe, paths, bind, web_port, grpc_port),
+                  connect_host(bind), web_port, "--serve", preexec_fn=_die_with_parent,
+                  start_new_session=True)
+    atexit.register(stop, proc)
+    host = url_host(bind)
+    proxy = f"rerun+http://{host}:{grpc_port}/proxy"
+    return proc, f"http://{host}:{web_port}/?url={quote(proxy, safe='')}"
 
 
 def spawn_viewer(bind: str, port: int, memory_limit: str = "75%") -> subprocess.Popen:

@@ -1,0 +1,20 @@
+"""Option groups several commands share (verbosity, runner settings, --serve): a decorator adds
+the group's options to a command's signature, which Typer reads to build the command line."""
+
+from __future__ import annotations
+
+import inspect
+
+
+def keyword(name: str, default, annotation) -> inspect.Parameter:
+    """One keyword-only option of a group (its Typer declaration in `annotation`)."""
+    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default,
+                             annotation=annotation)
+
+
+def with_signature(wrapper, command, parameters):
+    """`wrapper` made to look like `command` with `parameters` (name, doc, module, signature)."""
+    wrapper.__signature__ = inspect.Signature(list(parameters))
+    wrapper.__name__, wrapper.__doc__ = command.__name__, command.__doc__
+    wrapper.__module__ = command.__module__
+    return wrapper
