@@ -167,15 +167,16 @@ INLINE = textwrap.dedent('''
             force[bodies.pid] = -self.values["c"] * world.mass[bodies.pid, None] * bodies.vel
             world.add_force(force)
 
-    if __name__ == "__main__":
+    if __name__ == "__main__":      # argv: STUDY [DASK_ADDRESS]
         from orepass_app.runs.ensemble import run_study
         study = op.load_study(sys.argv[1]).with_effects((EffectSpec.of("notebook_brake",
                                                                         {"c": 8.0}),))
+        remote = (dict(executor="dask", address=sys.argv[2]) if len(sys.argv) > 2
+                  else dict(workers=2, start_method="spawn"))
         out = {}
-        for method, workers in (("spawn", 2), (None, 1)):
-            s = op.run_settings(workers=workers, cache=False, start_method=method)
-            runs = run_study(study, s, seeds=2)
-            out[str(method)] = [r.flow_velocity for rs in runs.values() for r in rs]
+        for where, kw in (("remote", remote), ("here", dict(workers=1))):
+            runs = run_study(study, op.run_settings(cache=False, **kw), seeds=2)
+            out[where] = [r.flow_velocity for rs in runs.values() for r in rs]
         plain = run_study(op.load_study(sys.argv[1]), op.run_settings(workers=1, cache=False),
                           seeds=1)
         out["plain"] = [r.flow_velocity for rs in plain.values() for r in rs]
@@ -191,8 +192,8 @@ def test_an_effect_defined_in_main_reaches_a_spawn_pool(tiny_study, tmp_path):
                           text=True, timeout=300, env=dict(os.environ, PYTHONWARNINGS="error"))
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
-    assert out["spawn"] == out["None"]                  # same runs on the pool and here
-    assert out["spawn"][0] < 0.9 * out["plain"][0]          # and braked
+    assert out["remote"] == out["here"]                 # same runs on the pool and here
+    assert out["remote"][0] < 0.9 * out["plain"][0]         # and braked
 
 
 def test_a_redefined_main_effect_is_a_new_cache_key():

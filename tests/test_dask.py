@@ -125,6 +125,25 @@ def test_a_worker_killed_mid_ensemble_costs_no_run(tmp_path, cluster):
     assert _strip(out["coarse"]) == _strip(again["coarse"])
 
 
+def test_an_effect_defined_in_main_reaches_the_dask_workers(tmp_path, cluster):
+    """A notebook cell's effect: the workers (separate processes that never saw the cell) get
+    the class by value and run exactly what this process runs, braked."""
+    import json
+
+    from study_tools import study_with_measurements
+    from test_api import INLINE
+
+    study_path, _ = study_with_measurements(tmp_path, name="cell", seeds=2)
+    script = tmp_path / "notebook.py"
+    script.write_text(INLINE)
+    proc = subprocess.run([sys.executable, str(script), str(study_path), cluster.address],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["remote"] == out["here"] and len(out["remote"]) == 2
+    assert out["remote"][0] < 0.9 * out["plain"][0]
+
+
 def test_unreachable_scheduler_is_one_line_and_exit_2(tmp_path):
     study = tmp_path / "study.toml"
     study.write_text(STUDY)
