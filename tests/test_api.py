@@ -137,6 +137,7 @@ def test_study_diagnose_returns_a_diagnosis(tiny_study):
     assert isinstance(dia, op.Diagnosis)
     # measurements from the model itself: nothing missing, no candidate fitted
     assert dia.status == "nothing_missing" and dia.candidates == []
+    assert set(dia.data["limits"]["candidates"]) == {"air_drag"}      # what could hide
     table = dia.to_pandas()
     assert list(table["effect"]) == ["(baseline)"]
     assert table["score"][0] == pytest.approx(dia.baseline["score"])

@@ -121,7 +121,7 @@ def test_a_fit_at_the_far_bound_is_flagged_and_one_inside_is_not():
 def test_plain_model_data_gives_nothing_missing(tmp_path):
     study, meas = _synth(tmp_path)
     ev = Evaluator(study, meas, RunSettings(workers=2))
-    result = diagnose(ev, ["cohesion", "plate_friction"])
+    result = diagnose(ev, ["cohesion", "plate_friction"], limits="none")
     assert result["verdict"]["status"] == "nothing_missing"
     assert result["verdict"]["effect"] is None and result["candidates"] == []
     assert ev.runs == 3                         # the baseline only: nothing to explain
@@ -152,7 +152,7 @@ def test_diagnose_cli_json_has_the_contract_keys(tmp_path):
     res = CliRunner().invoke(cli.app, ["diagnose", str(tmp_path / "study.toml"),
                                        "--measurements", str(tmp_path / "m.csv"),
                                        "--candidates", "cohesion", "--json", "--out",
-                                       str(tmp_path / "out")])
+                                       str(tmp_path / "out"), "--limits", "none"])
     assert res.exit_code == 0, res.output
     data = json.loads(res.stdout)
     assert set(data) >= {"baseline", "candidates", "verdict"}
@@ -160,6 +160,14 @@ def test_diagnose_cli_json_has_the_contract_keys(tmp_path):
     assert data["verdict"]["status"] in ("explained", "nothing_missing", "unexplained")
     assert (tmp_path / "out" / "diagnose.json").exists()
     assert (tmp_path / "out" / "diagnose.rrd").exists()
+
+
+def test_a_bad_limits_choice_is_one_line_and_exit_2(tmp_path):
+    _synth(tmp_path, seeds=2)
+    res = CliRunner().invoke(cli.app, ["diagnose", str(tmp_path / "study.toml"),
+                                       "--measurements", str(tmp_path / "m.csv"),
+                                       "--limits", "some"])
+    assert res.exit_code == 2 and "--limits: 'some' is not one of auto, all, none" in res.output
 
 
 def test_bad_candidate_is_one_line_and_exit_2(tmp_path):

@@ -69,6 +69,11 @@ def diagnose_cmd(
         "candidate and parameter) and diagnose.rrd (every evaluation's score per candidate)."),
     fail: fail_option("the model as given fails the measurements (any verdict but "
                       "nothing_missing)") = False,
+    limits: str = typer.Option("auto", "--limits", help="Detection limits, the largest value "
+                               "of each candidate these data could miss: auto (after "
+                               "nothing_missing: one grid per candidate), all (also each "
+                               "other candidate beside an explanation: one grid more each), "
+                               "none."),
     *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""
@@ -82,7 +87,7 @@ def diagnose_cmd(
     with exit_codes(interrupted):
         dia = api.diagnose(study, measurements, comma_list(candidates) if candidates else None,
                            settings=settings, seeds=seeds, out_dir=out_dir,
-                           watch=ConsoleWatcher(on_ready=render))
+                           watch=ConsoleWatcher(on_ready=render), limits=limits)
     if out_dir is not None:
         say(f"wrote {out_dir / 'diagnose.json'}, diagnose.csv, diagnose.parquet and "
             f"{out_dir / 'diagnose.rrd'}")

@@ -204,15 +204,19 @@ def _lines(cmp: Comparison, agrees: bool) -> set[int]:
     return {r.line for r in cmp.rows if r.agrees == agrees}
 
 
+LIMITS = ("auto", "all", "none")   # auto: after nothing_missing; all: after explained too
+
+
 def diagnose(evaluate: Callable, candidates: list[str],
              progress: Callable[[str], None] | None = None,
-             partial: dict | None = None) -> dict:
+             partial: dict | None = None, limits: str = "auto") -> dict:
     """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready).
 
     `partial`, if given, is filled as the work goes (the baseline, each candidate's search
     path so far under "searching", then the fitted candidates), so an interrupted diagnosis
     can still show what it has. An `evaluate` with a `many` method (the Evaluator) gets each
-    round of every candidate's search as one batch."""
+    round of every candidate's search as one batch. `limits` (LIMITS): when to scan the
+    candidates for the largest value these data could miss (limits.py)."""
     partial = {} if partial is None else partial
     base = evaluate(())
     n = len(base.rows)
@@ -242,8 +246,39 @@ def diagnose(evaluate: Callable, candidates: list[str],
                              at_bound=bounds_reached(name, params)))
         partial.setdefault("candidates", []).append(out[-1].to_json_dict())
     out.sort(key=lambda c: c.bic)
-    return dict(baseline=baseline, candidates=[c.to_json_dict() for c in out],
-                verdict=verdict(baseline, out, band))
+    result = dict(baseline=baseline, candidates=[c.to_json_dict() for c in out],
+                  verdict=verdict(baseline, out, band))
+    _add_limits(result, limits, many, base, candidates, band[1], out, finals, names)
+    return result
+
+
+def _add_limits(result: dict, when: str, many: Callable, base: Comparison,
+                candidates: list[str], band_hi: float, fitted: list[Candidate],
+                finals: list[Comparison], names: list[str]) -> None:
+    """result["limits"] and the verdict's sentence: after nothing_missing every candidate
+    scanned from the baseline (its search grid: the runs a first search round would make);
+    after explained (`when` "all") the others scanned beside the explanation."""
+    from .limits import limits_of, limits_sentence, scan_models
+
+    v = result["verdict"]
+    grid = lambda p: _grid(p, GRID_POINTS)          # noqa: E731 - the search's own grid
+    if v["status"] == "nothing_missing" and when in ("auto", "all"):
+        origin, beside, others = base, (), list(candidates)
+    elif v["status"] == "explained" and when == "all":
+        best = next(c for c in fitted if c.effect == v["effect"])
+        origin = finals[names.index(best.effect)]
+        beside = (EffectSpec.of(best.effect, best.params),)
+        others = [n for n in candidates if n != best.effect]
+    else:
+        return
+    models = [scan_models(n, grid, beside) for n in others]
+    cmps = many([m for ms in models for m in ms])
+    found, i = {}, 0
+    for n, ms in zip(others, models):
+        found[n] = limits_of(n, grid, cmps[i:i + len(ms)], origin, band_hi)
+        i += len(ms)
+    result["limits"] = dict(beside=v["effect"] if beside else None, candidates=found)
+    v["text"] += limits_sentence(found, v["effect"] if beside else None)
 
 
 def bounds_reached(name: str, params: dict[str, float]) -> list[str]:

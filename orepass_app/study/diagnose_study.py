@@ -10,14 +10,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..effects import available, default_candidates
+from ..effects import available, default_candidates, get_effect
 from ..errors import InputError
 from ..recording.atomic import prepare_out_dir, write_json_atomic
 from ..recording.diagnose_recording import write_diagnose_recording
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
 from ..tables import diagnosis_rows, write_tables
-from .diagnose import diagnose, planned_evaluations
+from .diagnose import GRID_POINTS, LIMITS, diagnose, planned_evaluations
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
 from .watch import Interrupted, Watcher
@@ -26,10 +26,13 @@ from .watch import Interrupted, Watcher
 def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                    candidates: list[str] | None, settings: RunSettings, *,
                    seeds: int | None = None, out_dir: Path | None = None,
-                   watch: Watcher = Watcher()) -> dict:
-    """`candidates` None: every physics and value effect (effects.default_candidates)."""
+                   watch: Watcher = Watcher(), limits: str = "auto") -> dict:
+    """`candidates` None: every physics and value effect (effects.default_candidates).
+    `limits`: when to scan for what the data could miss (diagnose.LIMITS)."""
     study, meas = load_study_and_measurements(study_ref, measurements)
     names = default_candidates() if candidates is None else candidates
+    if limits not in LIMITS:
+        raise InputError("", "--limits", f"{limits!r} is not one of {', '.join(LIMITS)}")
     unknown = [n for n in names if n not in available()]
     if unknown or not names:
         raise InputError("", "--candidates", f"unknown effect(s) {', '.join(unknown)}; "
@@ -43,6 +46,8 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
             watch.notice(notice)
     evaluate = Evaluator(study, meas, settings, seeds=seeds)
     planned = 1 + sum(planned_evaluations(n) for n in names)     # the baseline, the searches
+    if limits == "all":                                         # the scans beside the best
+        planned += sum(len(get_effect(n).params) for n in names) * GRID_POINTS
     steps = [0]
 
     def progress(text: str) -> None:
@@ -53,7 +58,8 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     try:
         with watch.runs(planned * evaluate.runs_per_model(), "diagnose, at most") as track:
             evaluate.on_batch_run = track.on_run
-            result = diagnose(evaluate, names, progress=progress, partial=partial)
+            result = diagnose(evaluate, names, progress=progress, partial=partial,
+                              limits=limits)
     except KeyboardInterrupt:
         path = None if out_dir is None else out_dir / "diagnose.partial.json"
         if path is not None:
