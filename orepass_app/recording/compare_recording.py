@@ -177,7 +177,7 @@ def compare_blueprint(study, cmp: Comparison, flow_end: float | None = None
     flow time, s; the time panel then selects the flow and plays it in a loop, so the
     recording opens on the flow, not on its last frame."""
     from ..engine.geometry import build_geometry
-    from .run_recording import _time_range, pass_bounds
+    from .run_recording import _loop_over, pass_bounds
 
     tabs = [rrb.Horizontal(
         rrb.Vertical(rrb.TextDocumentView(origin="/summary/failures", name="where it fails"),
@@ -215,8 +215,7 @@ def compare_blueprint(study, cmp: Comparison, flow_end: float | None = None
     # gate opened); the time panel opens on it
     panel = dict(timeline="flow_time", state="collapsed")
     if flow_end:
-        panel.update(time_selection=_time_range(0.0, flow_end), loop_mode="selection",
-                     play_state="playing")
+        panel.update(_loop_over(0.0, flow_end))
     return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(**panel), collapse_panels=True)
 
 

@@ -26,6 +26,7 @@ series entity (the samples gathered since the previous frame), whatever the part
 
 from __future__ import annotations
 
+import inspect
 import math
 import warnings
 from pathlib import Path
@@ -75,8 +76,7 @@ def blueprint(bounds: tuple | None = None, flow: tuple[float, float] | None = No
                 ) if bounds else {}
     panel = dict(timeline="sim_time")
     if flow is not None:
-        panel.update(time_selection=_time_range(*flow),
-                     loop_mode="selection", play_state="playing")
+        panel.update(_loop_over(*flow))
     return rrb.Blueprint(
         rrb.Horizontal(
             # origin "/" so the y-flip logged on /pass applies to everything drawn
@@ -100,6 +100,20 @@ def blueprint(bounds: tuple | None = None, flow: tuple[float, float] | None = No
         rrb.TimePanel(state="collapsed", **panel),
         collapse_panels=True,
     )
+
+
+# rerun-sdk 0.46 took `play_state` out of rrb.TimePanel (0.41 has it); without it the
+# selection is still made and looped, and the viewer decides whether it plays
+_PANEL_PLAY_STATE = "play_state" in inspect.signature(rrb.TimePanel.__init__).parameters
+
+
+def _loop_over(t0: float, t1: float) -> dict:
+    """rrb.TimePanel keywords: select [t0, t1] s on the panel's timeline, loop over it and
+    (where this rerun-sdk can say so) play it."""
+    panel = dict(time_selection=_time_range(t0, t1), loop_mode="selection")
+    if _PANEL_PLAY_STATE:
+        panel["play_state"] = "playing"
+    return panel
 
 
 def _time_range(t0: float, t1: float):
