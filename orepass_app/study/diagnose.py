@@ -249,7 +249,28 @@ def diagnose(evaluate: Callable, candidates: list[str],
     result = dict(baseline=baseline, candidates=[c.to_json_dict() for c in out],
                   verdict=verdict(baseline, out, band))
     _add_limits(result, limits, many, base, candidates, band[1], out, finals, names)
+    _add_next_measurement(result, evaluate, out)
     return result
+
+
+def _add_next_measurement(result: dict, evaluate, ranked: list[Candidate]) -> None:
+    """result["next_measurement"] and a sentence, when the two best candidates are close
+    (dBIC under next_measurement.CLOSE_DBIC) or nothing explains the data: the quantities
+    that would separate them best, from the runs at each one's fit (next_measurement.py).
+    Needs an evaluator that can hand back runs (the Evaluator)."""
+    from . import next_measurement as nm
+
+    v = result["verdict"]
+    if len(ranked) < 2 or not hasattr(evaluate, "ensembles"):
+        return
+    a, b = ranked[0], ranked[1]
+    if v["status"] != "unexplained" and b.bic - a.bic >= nm.CLOSE_DBIC:
+        return
+    runs = [evaluate.ensembles((EffectSpec.of(c.effect, c.params),)) for c in (a, b)]
+    found = nm.rank(evaluate.study, evaluate.measurements, (a.effect, b.effect), *runs)
+    found["dbic"] = b.bic - a.bic
+    result["next_measurement"] = found
+    v["text"] += nm.sentence(found)
 
 
 def _add_limits(result: dict, when: str, many: Callable, base: Comparison,

@@ -59,6 +59,12 @@ class Evaluator:
                                          self.seeds, failures=self.failures)
             self.runs += self.scatter.runs if self.scatter else 0
 
+    def ensembles(self, effects: Sequence[EffectSpec] = ()) -> dict[str, list]:
+        """The runs of one model, per case: through the run cache, so a model evaluated before
+        costs nothing (without the cache they run again)."""
+        study = self._study(*self._key(effects, None))
+        return run_studies([study], self.settings, seeds=self.seeds, failures=self.failures)[0]
+
     def runs_per_model(self) -> int:
         """Runs one new model costs: every case over its seeds."""
         return sum(len(self.study.seeds(c, self.seeds)) for c in self.study.cases)
