@@ -248,7 +248,8 @@ def diagnose(evaluate: Callable, candidates: list[str],
     out.sort(key=lambda c: c.bic)
     result = dict(baseline=baseline, candidates=[c.to_json_dict() for c in out],
                   verdict=verdict(baseline, out, band))
-    _add_limits(result, limits, many, base, candidates, band[1], out, finals, names)
+    _add_limits(result, limits, many, base, candidates, band[1], out, finals, names,
+                progress)
     _add_next_measurement(result, evaluate, out)
     return result
 
@@ -275,7 +276,8 @@ def _add_next_measurement(result: dict, evaluate, ranked: list[Candidate]) -> No
 
 def _add_limits(result: dict, when: str, many: Callable, base: Comparison,
                 candidates: list[str], band_hi: float, fitted: list[Candidate],
-                finals: list[Comparison], names: list[str]) -> None:
+                finals: list[Comparison], names: list[str],
+                progress: Callable[[str], None] | None = None) -> None:
     """result["limits"] and the verdict's sentence: after nothing_missing every candidate
     scanned from the baseline (its search grid: the runs a first search round would make);
     after explained (`when` "all") the others scanned beside the explanation."""
@@ -293,7 +295,13 @@ def _add_limits(result: dict, when: str, many: Callable, base: Comparison,
     else:
         return
     models = [scan_models(n, grid, beside) for n in others]
-    cmps = many([m for ms in models for m in ms])
+    flat = [m for ms in models for m in ms]
+    cmps = many(flat)
+    if progress:
+        for (effects, _), cmp in zip(flat, cmps):
+            e = effects[-1]
+            progress(f"limits: {e.name} {', '.join(f'{k}={v:.4g}' for k, v in e.values)}: "
+                     f"score {_score(cmp)}")
     found, i = {}, 0
     for n, ms in zip(others, models):
         found[n] = limits_of(n, grid, cmps[i:i + len(ms)], origin, band_hi)

@@ -1,0 +1,191 @@
+"""How often does diagnose cry wolf, and how strong must an effect be to be found?
+
+Two parts on the quick study, both resumable (entries are appended to the JSON as they finish
+and skipped when there):
+
+- false alarms: nothing hidden; each draw takes other truth seeds (synth.TRUTH_FIRST_SEED +
+  1000 x draw) and another noise draw; a verdict other than nothing_missing is a false alarm.
+  Target: at most 5%. The rate is given with its Wilson 95% interval (10 draws with none
+  bound it only below 28%).
+- detection: each effect hidden at three strengths, several replicates each; "found" means
+  the verdict names the hidden effect. The smallest strength found in at least 80% of the
+  replicates is reported per effect, and the rates go to a PNG.
+
+The model's runs do not depend on the measurements, so through the run cache the entries
+share them; a draw costs its truth runs, plus the fits when its baseline fails.
+
+    python benchmarks/diagnose_power.py --part false_alarms --draws 10
+    python benchmarks/diagnose_power.py --part detection --replicates 3
+    python benchmarks/diagnose_power.py --report
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from orepass_app.effects import EffectSpec, default_candidates  # noqa: E402
+from orepass_app.runs.cache import RunCache  # noqa: E402
+from orepass_app.runs.ensemble import run_study  # noqa: E402
+from orepass_app.runs.settings import RunSettings  # noqa: E402
+from orepass_app.study.diagnose import diagnose  # noqa: E402
+from orepass_app.study.evaluate import Evaluator  # noqa: E402
+from orepass_app.study.measurements import Measurements  # noqa: E402
+from orepass_app.study.study_file import load_study  # noqa: E402
+from orepass_app.study.synth import TRUTH_FIRST_SEED, synthesize  # noqa: E402
+from orepass_app.validation.clogging import wilson_interval  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results" / "diagnose_power.json"
+PNG = ROOT / "docs" / "validation" / "diagnose_power.png"
+# three strengths per effect, about a factor 2 apart, around the confusion matrix's values
+STRENGTHS = {"plate_friction": ("mu_p", (0.0025, 0.005, 0.01)),
+             "wall_friction": ("scale", (0.9, 0.8, 0.6)),
+             "rolling_resistance": ("mu_r", (0.05, 0.1, 0.2)),
+             "cohesion": ("gamma", (0.04, 0.08, 0.15))}
+FOUND_SHARE = 0.8
+
+
+def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
+             truth_seeds: int, workers: int) -> dict:
+    t0 = time.perf_counter()
+    truth = dataclasses.replace(study.with_effects(hidden) if hidden else study,
+                                first_seed=TRUTH_FIRST_SEED + 1000 * draw)
+    settings = RunSettings(workers=workers, cache=RunCache())
+    rows = synthesize(study, run_study(truth, settings, seeds=truth_seeds), noise=noise,
+                      rng=np.random.default_rng(draw))
+    ev = Evaluator(study, Measurements(f"draw {draw}", tuple(rows)), settings, seeds=seeds)
+    result = diagnose(ev, default_candidates(), limits="none",
+                      progress=lambda s: print(f"    {s}", flush=True))
+    v = result["verdict"]
+    return dict(status=v["status"], diagnosed=v["effect"], params=v["params"], text=v["text"],
+                baseline_score=result["baseline"]["score"],
+                failing=result["baseline"]["failing"], runs=ev.runs,
+                wall_s=time.perf_counter() - t0)
+
+
+def _label(hidden: tuple) -> str:
+    return "none" if not hidden else ",".join(
+        f"{e.name}:" + ",".join(f"{k}={v:g}" for k, v in e.values) for e in hidden)
+
+
+def plan(part: str, draws: int, replicates: int, effects: list[str]) -> list[tuple]:
+    if part == "false_alarms":
+        return [("false_alarms", (), d) for d in range(draws)]
+    out = []
+    for name in effects:
+        key, values = STRENGTHS[name]
+        for value in values:
+            for r in range(replicates):
+                out.append(("detection", (EffectSpec.of(name, {key: value}),), r))
+    return out
+
+
+def report(entries: list[dict]) -> str:
+    lines = []
+    fa = [e for e in entries if e["part"] == "false_alarms"]
+    if fa:
+        k = sum(e["status"] != "nothing_missing" for e in fa)
+        lo, hi = wilson_interval(k, len(fa))
+        lines.append(f"false alarms: {k} of {len(fa)} draws ({100 * k / len(fa):.0f}%, Wilson "
+                     f"95% {100 * lo:.0f}-{100 * hi:.0f}%; target <= 5%)")
+        for e in fa:
+            if e["status"] != "nothing_missing":
+                lines.append(f"    draw {e['draw']}: {e['status']} {e['diagnosed'] or ''} "
+                             f"(baseline {e['baseline_score']:.2f}, failing {e['failing']})")
+    det = [e for e in entries if e["part"] == "detection"]
+    for name in dict.fromkeys(e["effect"] for e in det):
+        rows = [e for e in det if e["effect"] == name]
+        rates = []
+        for value in sorted({e["value"] for e in rows}):
+            at = [e for e in rows if e["value"] == value]
+            found = sum(e["diagnosed"] == name for e in at)
+            rates.append((value, found, len(at)))
+            lines.append(f"{name} {value:g}: found {found} of {len(at)}")
+        smallest = [v for v, f, n in rates if n and f / n >= FOUND_SHARE]
+        lines.append(f"{name}: smallest strength found >= {FOUND_SHARE:.0%}: "
+                     f"{min(smallest, key=lambda v: abs(v - _off(name))) if smallest else 'none'}")
+    runs = sum(e["runs"] for e in entries)
+    lines.append(f"{len(entries)} diagnoses, {runs} runs, "
+                 f"{sum(e['wall_s'] for e in entries) / 60:.0f} min")
+    return "\n".join(lines)
+
+
+def _off(name: str) -> float:
+    from orepass_app.effects import get_effect
+
+    return get_effect(name).params[STRENGTHS[name][0]].off
+
+
+def plot(entries: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    det = [e for e in entries if e["part"] == "detection"]
+    names = list(dict.fromkeys(e["effect"] for e in det))
+    if not names:
+        return
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3), squeeze=False)
+    for ax, name in zip(axes[0], names):
+        rows = [e for e in det if e["effect"] == name]
+        xs = sorted({e["value"] for e in rows})
+        share = [np.mean([e["diagnosed"] == name for e in rows if e["value"] == x]) for x in xs]
+        ax.plot(xs, share, "o-")
+        ax.axhline(FOUND_SHARE, color="grey", lw=0.8, ls="--")
+        ax.set(title=name, xlabel=STRENGTHS[name][0], ylabel="found", ylim=(-0.05, 1.05))
+    fig.tight_layout()
+    fig.savefig(PNG, dpi=110)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--part", choices=("false_alarms", "detection"), default="false_alarms")
+    ap.add_argument("--draws", type=int, default=10)
+    ap.add_argument("--replicates", type=int, default=3)
+    ap.add_argument("--effects", nargs="*", default=list(STRENGTHS))
+    ap.add_argument("--seeds", type=int, default=None, help="model seeds per case "
+                                                             "(default: the study's 4)")
+    ap.add_argument("--truth-seeds", type=int, default=4)
+    ap.add_argument("--noise", type=float, default=0.05)
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--report", action="store_true")
+    args = ap.parse_args()
+    entries = json.loads(RESULTS.read_text())["entries"] if RESULTS.exists() else []
+    if not args.report:
+        study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
+        done = {(e["part"], e["hidden"], e["draw"]) for e in entries}
+        for part, hidden, draw in plan(args.part, args.draws, args.replicates, args.effects):
+            label = _label(hidden)
+            if (part, label, draw) in done:
+                continue
+            print(f"{part}: hidden {label}, draw {draw}", flush=True)
+            entry = dict(part=part, hidden=label, draw=draw, noise=args.noise,
+                         **one_draw(study, hidden, draw, args.noise, args.seeds,
+                                    args.truth_seeds, args.workers))
+            if hidden:
+                (key, value), = hidden[0].values
+                entry.update(effect=hidden[0].name, value=value)
+            entries.append(entry)
+            print(f"  -> {entry['status']} {entry['diagnosed'] or ''} "
+                  f"({entry['wall_s']:.0f} s)", flush=True)
+            tmp = RESULTS.with_suffix(".json.tmp")
+            tmp.write_text(json.dumps(dict(entries=entries), indent=1))
+            os.replace(tmp, RESULTS)
+    plot(entries)
+    print(report(entries))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
