@@ -87,7 +87,8 @@ def test_diagnose_csv_rows_and_its_exit_code(tiny):
     study, meas, bad = tiny
     res = CliRunner().invoke(cli.app, ["diagnose", str(study), "--measurements", str(meas),
                                        "--workers", "1", "--format", "csv", "--candidates",
-                                       "air_drag", "--fail-on-disagreement", "-q"])
+                                       "air_drag", "--fail-on-disagreement", "-q",
+                                       "--limits", "none"])
     assert res.exit_code == 0, res.output
     rows = list(csv.DictReader(io.StringIO(res.stdout)))
     assert [r["effect"] for r in rows] == ["(baseline)"]        # nothing missing: no fits
