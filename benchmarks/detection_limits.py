@@ -63,7 +63,8 @@ def one_entry(study, hidden: str, seeds: int | None, truth_seeds: int, noise: fl
                  runs=ev.runs, wall_s=time.perf_counter() - t0)
     if effects and result.get("limits"):
         e = effects[0]
-        (key, value), = e.values
+        key = hidden.split(":", 1)[1].split("=", 1)[0]     # the parameter the entry names
+        value = dict(e.values)[key]
         lim = result["limits"]["candidates"][e.name][key]["above"]
         entry["hidden_below_limit"] = value <= lim["value"]
     return entry

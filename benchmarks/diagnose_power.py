@@ -75,18 +75,19 @@ def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
 
 def _label(hidden: tuple) -> str:
     return "none" if not hidden else ",".join(
-        f"{e.name}:" + ",".join(f"{k}={v:g}" for k, v in e.values) for e in hidden)
+        f"{e.name}:" + ",".join(f"{k}={v:g}" for k, v in e.values.items()) for e in hidden)
 
 
 def plan(part: str, draws: int, replicates: int, effects: list[str]) -> list[tuple]:
+    """(part, hidden effects, draw or replicate, (parameter, value) hidden or None)."""
     if part == "false_alarms":
-        return [("false_alarms", (), d) for d in range(draws)]
+        return [("false_alarms", (), d, None) for d in range(draws)]
     out = []
     for name in effects:
         key, values = STRENGTHS[name]
         for value in values:
             for r in range(replicates):
-                out.append(("detection", (EffectSpec.of(name, {key: value}),), r))
+                out.append(("detection", (EffectSpec.of(name, {key: value}),), r, (key, value)))
     return out
 
 
@@ -165,7 +166,8 @@ def main() -> int:
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {(e["part"], e["hidden"], e["draw"]) for e in entries}
-        for part, hidden, draw in plan(args.part, args.draws, args.replicates, args.effects):
+        for part, hidden, draw, named in plan(args.part, args.draws, args.replicates,
+                                              args.effects):
             label = _label(hidden)
             if (part, label, draw) in done:
                 continue
@@ -173,9 +175,8 @@ def main() -> int:
             entry = dict(part=part, hidden=label, draw=draw, noise=args.noise,
                          **one_draw(study, hidden, draw, args.noise, args.seeds,
                                     args.truth_seeds, args.workers))
-            if hidden:
-                (key, value), = hidden[0].values
-                entry.update(effect=hidden[0].name, value=value)
+            if named:
+                entry.update(effect=hidden[0].name, param=named[0], value=named[1])
             entries.append(entry)
             print(f"  -> {entry['status']} {entry['diagnosed'] or ''} "
                   f"({entry['wall_s']:.0f} s)", flush=True)

@@ -101,8 +101,9 @@ class _Rising:
 
 
 def test_nothing_missing_scans_each_candidate_in_one_batch_and_says_what_could_hide():
-    ev = _Rising()
-    result = diagnose(ev, ["air_drag", "plate_friction"])
+    ev, lines = _Rising(), []
+    result = diagnose(ev, ["air_drag", "plate_friction"], progress=lines.append)
+    assert len(lines) == 2 * GRID_POINTS and lines[0].startswith("limits: air_drag c_d=0.01852: ")
     assert result["verdict"]["status"] == "nothing_missing" and result["candidates"] == []
     lim = result["limits"]["candidates"]
     assert set(lim) == {"air_drag", "plate_friction"} and result["limits"]["beside"] is None

@@ -300,8 +300,8 @@ def _add_limits(result: dict, when: str, many: Callable, base: Comparison,
     if progress:
         for (effects, _), cmp in zip(flat, cmps):
             e = effects[-1]
-            progress(f"limits: {e.name} {', '.join(f'{k}={v:.4g}' for k, v in e.values)}: "
-                     f"score {_score(cmp)}")
+            values = ", ".join(f"{k}={v:.4g}" for k, v in e.values.items())
+            progress(f"limits: {e.name} {values}: score {_score(cmp)}")
     found, i = {}, 0
     for n, ms in zip(others, models):
         found[n] = limits_of(n, grid, cmps[i:i + len(ms)], origin, band_hi)
