@@ -300,7 +300,7 @@ def _add_limits(result: dict, when: str, many: Callable, base: Comparison,
     if progress:
         for (effects, _), cmp in zip(flat, cmps):
             e = effects[-1]
-            values = ", ".join(f"{k}={v:.4g}" for k, v in e.values.items())
+            values = ", ".join(f"{k}={x:.4g}" for k, x in e.values.items())
             progress(f"limits: {e.name} {values}: score {_score(cmp)}")
     found, i = {}, 0
     for n, ms in zip(others, models):
