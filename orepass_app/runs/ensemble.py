@@ -37,7 +37,8 @@ def run_studies(studies: Sequence, settings: RunSettings = RunSettings(), *,
                 seeds: int | None = None,
                 on_done: Callable[[int, str, int, int], None] | None = None,
                 failures: list | None = None,
-                on_run: Callable[[object, bool], None] | None = None
+                on_run: Callable[[object, bool], None] | None = None,
+                on_result: Callable[[int, str, int, object], None] | None = None
                 ) -> list[dict[str, list]]:
     """`run_study` of several studies (the grid points of a diagnosis or a sweep) as one
     batch: every run of every study goes to the pool at once, so no study waits for the
@@ -45,7 +46,8 @@ def run_studies(studies: Sequence, settings: RunSettings = RunSettings(), *,
 
     `on_done(k, case, done, total)` counts the runs of case `case` of study k; `on_run(result,
     cached)` is called with each finished run (the cache's first), for a progress line over
-    the batch.
+    the batch. `on_result(k, case, i, result)` hands over each finished run of study k with
+    its place i in the batch (what a caller interrupted mid-batch can still summarise).
     """
     jobs, owner = [], []
     for k, study in enumerate(studies):
@@ -63,6 +65,8 @@ def run_studies(studies: Sequence, settings: RunSettings = RunSettings(), *,
             on_done(*owner[i], done[owner[i]], totals[owner[i]])
         if on_run:
             on_run(result, i in hits)
+        if on_result:
+            on_result(*owner[i], i, result)
 
     results = run_jobs(jobs, settings, on_done=progress, cached=hits)
     out = [{c.name: [] for c in study.cases} for study in studies]

@@ -103,8 +103,8 @@ def run_sweep(study_ref, axes: list[Axis], settings, *, seeds: int | None = None
     """`orepass sweep`: every grid point's ensemble, summarised per case; with `out_dir`,
     sweep.json (or, on Ctrl-C, the rows so far in sweep.partial.json and Interrupted)."""
     from ..recording.atomic import prepare_out_dir, write_json_atomic
-    from ..runs.ensemble import run_study
-    from ..runs.executors import check_reachable
+    from ..runs.ensemble import run_studies
+    from ..runs.executors import FailedRun, check_reachable
     from .study_file import load_study
 
     study = load_study(study_ref)
@@ -118,22 +118,39 @@ def run_sweep(study_ref, axes: list[Axis], settings, *, seeds: int | None = None
         return dict(study=study.source, axes=[a.label for a in axes], rows=rows,
                     complete=complete)
 
+    studies = [apply_point(study, axes, point) for point in points]
+    per_point = [{c.name: len(st.seeds(c, seeds)) for c in st.cases} for st in studies]
+    arrived: dict[tuple[int, str], dict[int, object]] = {}
+
+    def keep(k: int, case: str, i: int, result) -> None:
+        arrived.setdefault((k, case), {})[i] = result
+
+    def summarised(k: int) -> list[dict] | None:
+        """Point k's rows once every run of every case has come back, else None."""
+        got = {c: arrived.get((k, c), {}) for c in per_point[k]}
+        if any(len(got[c]) < n for c, n in per_point[k].items()):
+            return None
+        ok = {c: [r for _, r in sorted(got[c].items()) if not isinstance(r, FailedRun)]
+              for c in per_point[k]}
+        return [dict(point=points[k], case=c, **summarise(rs)) for c, rs in ok.items() if rs]
+
+    runs = sum(sum(n.values()) for n in per_point)
+    watch.line(f"{len(points)} grid point(s) x {len(study.cases)} case(s): {runs} runs as one "
+               f"batch")
+    failures: list = []
     try:
-        for k, point in enumerate(points):
-            watch.line(f"[{k + 1}/{len(points)}] "
-                       + ", ".join(f"{n} = {v:g}" for n, v in point.items()))
-            at_point = apply_point(study, axes, point)
-            failures: list = []
-            with watch.ensemble(at_point, seeds) as track:
-                ens = run_study(at_point, settings, seeds=seeds, on_done=track.on_done,
-                                failures=failures, on_run=track.on_run)
-            watch.failed_runs(failures)
-            rows += [dict(point=point, case=c, **summarise(rs)) for c, rs in ens.items()]
+        with watch.runs(runs, "sweep") as track:
+            batch = run_studies(studies, settings, seeds=seeds, failures=failures,
+                                on_run=track.on_run, on_result=keep)
     except KeyboardInterrupt:
+        rows += [row for k in range(len(points)) for row in (summarised(k) or [])]
         partial = None if out_dir is None else out_dir / "sweep.partial.json"
         if partial is not None:
             write_json_atomic(partial, data(False))
         raise Interrupted(len(rows), len(points) * len(study.cases), partial) from None
+    watch.failed_runs(failures)
+    rows += [dict(point=point, case=c, **summarise(rs))
+             for point, ens in zip(points, batch) for c, rs in ens.items()]
     if out_dir is not None:
         from ..tables import sweep_rows, write_tables
 
