@@ -6,13 +6,14 @@ and skipped when there):
 - false alarms: nothing hidden; each draw takes other truth seeds (synth.TRUTH_FIRST_SEED +
   1000 x draw) and another noise draw; a verdict other than nothing_missing is a false alarm.
   Target: at most 5%. The rate is given with its Wilson 95% interval (10 draws with none
-  bound it only below 28%).
+  bound it only below 28%). Whether a draw is an alarm is decided by its baseline, so no
+  candidate is fitted there unless --fit-alarms asks what the alarm would name.
 - detection: each effect hidden at three strengths, several replicates each; "found" means
   the verdict names the hidden effect. The smallest strength found in at least 80% of the
   replicates is reported per effect, and the rates go to a PNG.
 
 The model's runs do not depend on the measurements, so through the run cache the entries
-share them; a draw costs its truth runs, plus the fits when its baseline fails.
+share them; a draw costs its truth runs (and, in detection or with --fit-alarms, the fits).
 
     python benchmarks/diagnose_power.py --part false_alarms --draws 10
     python benchmarks/diagnose_power.py --part detection --replicates 3
@@ -56,7 +57,10 @@ FOUND_SHARE = 0.8
 
 
 def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
-             truth_seeds: int, workers: int) -> dict:
+             truth_seeds: int, workers: int, fit: bool = True) -> dict:
+    """One synth + diagnose. `fit` False: no candidate is fitted, so a baseline that fails
+    ends "unexplained" at once; whether a draw is an alarm is decided by the baseline alone
+    (nothing_missing or not), so the false-alarm rate needs no fits."""
     t0 = time.perf_counter()
     truth = dataclasses.replace(study.with_effects(hidden) if hidden else study,
                                 first_seed=TRUTH_FIRST_SEED + 1000 * draw)
@@ -64,7 +68,7 @@ def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
     rows = synthesize(study, run_study(truth, settings, seeds=truth_seeds), noise=noise,
                       rng=np.random.default_rng(draw))
     ev = Evaluator(study, Measurements(f"draw {draw}", tuple(rows)), settings, seeds=seeds)
-    result = diagnose(ev, default_candidates(), limits="none",
+    result = diagnose(ev, default_candidates() if fit else [], limits="none",
                       progress=lambda s: print(f"    {s}", flush=True))
     v = result["verdict"]
     return dict(status=v["status"], diagnosed=v["effect"], params=v["params"], text=v["text"],
@@ -160,6 +164,8 @@ def main() -> int:
     ap.add_argument("--truth-seeds", type=int, default=4)
     ap.add_argument("--noise", type=float, default=0.05)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--fit-alarms", action="store_true", help="false alarms: fit every "
+                    "candidate where the baseline fails, to see what the alarm would name")
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
     entries = json.loads(RESULTS.read_text())["entries"] if RESULTS.exists() else []
@@ -174,7 +180,8 @@ def main() -> int:
             print(f"{part}: hidden {label}, draw {draw}", flush=True)
             entry = dict(part=part, hidden=label, draw=draw, noise=args.noise,
                          **one_draw(study, hidden, draw, args.noise, args.seeds,
-                                    args.truth_seeds, args.workers))
+                                    args.truth_seeds, args.workers,
+                                    fit=bool(hidden) or args.fit_alarms))
             if named:
                 entry.update(effect=hidden[0].name, param=named[0], value=named[1])
             entries.append(entry)
