@@ -30,6 +30,7 @@ from pathlib import Path
 from . import tables
 from .engine.scenario import Scenario
 from .engine.simulation import RunResult
+from .errors import InputError
 from .runs.settings import RunSettings
 from .study.compare import Comparison
 from .study.study_file import Study
@@ -252,20 +253,52 @@ def synth(study: str | Path | Study, csv: str | Path, *, hide=(), noise: float =
                                         watch=watch or Watcher())
 
 
-def show(recording: str | Path, *, width: int | str = "auto", height: int = 640):
+def show(recording: str | Path, *, width: int | str = "auto", height: int = 640,
+         served: bool | None = None):
     """A recording (an .rrd, or a run folder holding recording.rrd) in Rerun's viewer inline
-    in a notebook (rerun-notebook, the `notebook` extra); returns the viewer widget, which the
-    notebook displays as the cell's output."""
-    try:
-        from rerun_notebook import Viewer
-    except ImportError:
-        raise ImportError("show() needs rerun-notebook: pip install 'orepass[notebook]'"
-                          ) from None
+    in a notebook; returns what the notebook displays as the cell's output.
+
+    With rerun-notebook (the `notebook` extra) it is that package's viewer widget. Without it
+    (or `served=True`), the web viewer that ships inside rerun-sdk serves the file on
+    127.0.0.1 (as `--serve` does) and an IFrame shows it: no second package whose version
+    must match the SDK's. The server lives as long as this Python process (the kernel)."""
     path = Path(recording)
     path = path / "recording.rrd" if path.is_dir() else path
-    viewer = Viewer(width=width, height=height)
-    viewer.send_rrd(path.read_bytes())      # queued until the viewer in the page is ready
-    return viewer
+    if not path.is_file():
+        raise InputError(str(path), "recording", "no such file (an .rrd, or a run folder "
+                                                 "holding recording.rrd)")
+    if not served:
+        try:
+            from rerun_notebook import Viewer
+        except ImportError:
+            if served is False:
+                raise ImportError("show(served=False) needs rerun-notebook: pip install "
+                                  "'orepass[notebook]'") from None
+        else:
+            viewer = Viewer(width=width, height=height)
+            viewer.send_rrd(path.read_bytes())      # queued until the viewer in the page is ready
+            return viewer
+    return _served_frame(path, width, height)
+
+
+def _served_frame(path: Path, width, height):
+    """The web viewer of rerun-sdk serving `path` on free loopback ports, in an IFrame (its
+    `server` attribute: the viewer process)."""
+    import socket
+
+    from IPython.display import IFrame
+
+    from .recording.viewer_process import LOCALHOST, serve_recording_files
+
+    def free_port() -> int:
+        with socket.socket() as s:
+            s.bind((LOCALHOST, 0))
+            return s.getsockname()[1]
+
+    proc, url = serve_recording_files([path], LOCALHOST, free_port(), free_port())
+    frame = IFrame(url, width="100%" if width == "auto" else width, height=height)
+    frame.server = proc
+    return frame
 
 
 def _specs(effects, where: str) -> tuple:

@@ -246,3 +246,26 @@ def test_a_notebook_cell_run_twice_may_register_its_effect_again():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_show_serves_the_web_viewer_when_asked_or_without_rerun_notebook(tmp_path):
+    """`served=True` (what a missing or mismatched rerun-notebook gets): the web viewer inside
+    rerun-sdk serves the file on 127.0.0.1, shown in an IFrame."""
+    import urllib.request
+
+    from orepass_app.recording.viewer_process import stop
+    from test_network_bind import _wait_listening
+
+    run = op.run("test/tiny", 1, out_dir=tmp_path / "run", flow_time=0.05)
+    frame = op.show(tmp_path / "run", served=True)
+    try:
+        port = int(frame.src.split(":")[2].split("/")[0])
+        assert _wait_listening(port) == {"127.0.0.1"}
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as reply:
+            assert reply.status == 200 and b"<html" in reply.read().lower()
+        assert "?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A" in frame.src
+        assert "<iframe" in frame._repr_html_() and run.complete
+    finally:
+        stop(frame.server)
+    with pytest.raises(InputError, match="no such file"):
+        op.show(tmp_path / "nowhere.rrd")
