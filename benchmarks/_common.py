@@ -176,6 +176,11 @@ def _clean(o):
     return o
 
 
+def read_entries(path: Path) -> list[dict]:
+    """A resumable benchmark's entries so far (none if it has not run)."""
+    return json.loads(path.read_text())["entries"] if path.exists() else []
+
+
 def write_json(path: Path, data: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -27,7 +26,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from _common import read_entries, write_json  # noqa: E402
 from orepass_app.effects import EffectSpec  # noqa: E402
 from orepass_app.runs.cache import RunCache  # noqa: E402
 from orepass_app.runs.ensemble import run_study  # noqa: E402
@@ -97,7 +98,7 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
-    entries = json.loads(RESULTS.read_text())["entries"] if RESULTS.exists() else []
+    entries = read_entries(RESULTS)
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {e["hidden"] for e in entries}
@@ -108,9 +109,7 @@ def main() -> int:
             entries.append(one_entry(study, hidden, args.seeds, args.truth_seeds, args.noise,
                                      args.workers))
             print(f"  -> {entries[-1]['status']} ({entries[-1]['wall_s']:.0f} s)", flush=True)
-            tmp = RESULTS.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(dict(entries=entries, settings=vars(args)), indent=1))
-            os.replace(tmp, RESULTS)
+            write_json(RESULTS, dict(entries=entries, settings=vars(args)))
     print(report(entries))
     return 0
 

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -34,7 +33,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from _common import read_entries, write_json  # noqa: E402
 from orepass_app.effects import EffectSpec, default_candidates  # noqa: E402
 from orepass_app.runs.cache import RunCache  # noqa: E402
 from orepass_app.runs.ensemble import run_study  # noqa: E402
@@ -168,7 +169,7 @@ def main() -> int:
                     "candidate where the baseline fails, to see what the alarm would name")
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
-    entries = json.loads(RESULTS.read_text())["entries"] if RESULTS.exists() else []
+    entries = read_entries(RESULTS)
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {(e["part"], e["hidden"], e["draw"]) for e in entries}
@@ -187,9 +188,7 @@ def main() -> int:
             entries.append(entry)
             print(f"  -> {entry['status']} {entry['diagnosed'] or ''} "
                   f"({entry['wall_s']:.0f} s)", flush=True)
-            tmp = RESULTS.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(dict(entries=entries), indent=1))
-            os.replace(tmp, RESULTS)
+            write_json(RESULTS, dict(entries=entries))
     plot(entries)
     print(report(entries))
     return 0

@@ -284,16 +284,9 @@ def show(recording: str | Path, *, width: int | str = "auto", height: int = 640,
 def _served_frame(path: Path, width, height):
     """The web viewer of rerun-sdk serving `path` on free loopback ports, in an IFrame (its
     `server` attribute: the viewer process)."""
-    import socket
-
     from IPython.display import IFrame
 
-    from .recording.viewer_process import LOCALHOST, serve_recording_files
-
-    def free_port() -> int:
-        with socket.socket() as s:
-            s.bind((LOCALHOST, 0))
-            return s.getsockname()[1]
+    from .recording.viewer_process import LOCALHOST, free_port, serve_recording_files
 
     proc, url = serve_recording_files([path], LOCALHOST, free_port(), free_port())
     frame = IFrame(url, width="100%" if width == "auto" else width, height=height)

@@ -11,14 +11,13 @@ coloured plot lines (saturated pixels) in the plots' region; the viewer's own ch
 from __future__ import annotations
 
 import shutil
-import socket
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from orepass_app.recording.viewer_process import serve_recording_files, stop
+from orepass_app.recording.viewer_process import free_port, serve_recording_files, stop
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 # the machine's closed network refuses Chromium's background connections; SwiftShader draws
@@ -40,12 +39,6 @@ def available() -> str | None:
     if not Path(CHROMIUM).exists():
         return "no chromium (Debian: apt install chromium)"
     return None
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def band_share(img: np.ndarray) -> float:
@@ -71,7 +64,7 @@ def screenshots(rrd: Path, out: Path, *, timeout_s: float = 240.0, every_s: floa
     from PIL import Image
     from playwright.sync_api import sync_playwright
 
-    grpc, web = _free_port(), _free_port()
+    grpc, web = free_port(), free_port()
     # the product's own `--serve` path (demo, compare, diagnose, calibrate): it returns once
     # the web port answers
     server, url = serve_recording_files([rrd], "127.0.0.1", web, grpc)

@@ -144,6 +144,13 @@ def stop(proc: subprocess.Popen) -> None:
             proc.wait(timeout=5)
 
 
+def free_port(bind: str = LOCALHOST) -> int:
+    """A port nothing listens on now (the kernel's pick), for a server started next."""
+    with socket.socket() as s:
+        s.bind((bind, 0))
+        return s.getsockname()[1]
+
+
 def port_free(port: int, bind: str = LOCALHOST) -> bool:
     """Whether a server could listen on `bind`:`port` (and on the loopback and wildcard
     addresses, which a server on the same port elsewhere would hold)."""
