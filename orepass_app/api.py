@@ -170,17 +170,19 @@ class Diagnosis(_Answer):
 def diagnose(study: str | Path | Study, measurements=None, candidates: list[str] | None = None,
              *, seeds: int | None = None, out_dir: str | Path | None = None,
              watch: Watcher | None = None, settings: RunSettings | None = None,
-             limits: str = "auto", **runner) -> Diagnosis:
+             limits: str = "auto", screen: bool = True, **runner) -> Diagnosis:
     """Which effect is missing: each candidate (default: every physics and value effect)
     fitted within its bounds, ranked by BIC, and a verdict. `limits`: "auto" scans every
     candidate after a nothing_missing verdict for the largest value the data could miss,
-    "all" also the others beside an explanation, "none" never."""
+    "all" also the others beside an explanation, "none" never. `screen`: with more than two
+    candidates, a first look on half the seeds, then the full fit of the front-runners only
+    (False: every candidate in full)."""
     from .study.diagnose_study import diagnose_study
 
     return Diagnosis(diagnose_study(study, measurements, candidates,
                                     _settings(settings, runner), seeds=seeds,
                                     out_dir=_folder(out_dir), watch=watch or Watcher(),
-                                    limits=limits))
+                                    limits=limits, screen=screen))
 
 
 @dataclass(repr=False)

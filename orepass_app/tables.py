@@ -38,7 +38,9 @@ def comparison_rows(cmp) -> list[dict]:
 
 def diagnosis_rows(result: dict) -> list[dict]:
     """diagnose: one row per candidate and fitted parameter, best evidence first; the
-    baseline first, as the row every dBIC is measured from."""
+    baseline first, as the row every dBIC is measured from. The candidates a screening
+    dropped come last (`screened_out`): their value is the best point of their coarse grid,
+    their score and BIC the screening's (on its seeds), their dBIC from the screening's best."""
     base = result["baseline"]
     best = result["candidates"][0]["bic"] if result["candidates"] else base["bic"]
     rows = [dict(effect="(baseline)", kind="", parameter="", value=None, uncertainty=None,
@@ -51,7 +53,16 @@ def diagnosis_rows(result: dict) -> list[dict]:
                              uncertainty=u if _finite(u) else None,
                              at_bound=key in c["at_bound"], score=c["score"], chi2=c["chi2"],
                              bic=c["bic"], dbic=c["bic"] - best, fixes=len(c["fixes"]),
-                             leaves=len(c["leaves"]), breaks=len(c["breaks"])))
+                             leaves=len(c["leaves"]), breaks=len(c["breaks"]),
+                             screened_out=False))
+    rows[0]["screened_out"] = False
+    for c in (result.get("screening") or {}).get("candidates", []):
+        if not c["kept"]:
+            rows.extend(dict(effect=c["effect"], kind="", parameter=key, value=value,
+                             uncertainty=None, at_bound=False, score=c["score"], chi2=None,
+                             bic=c["bic"], dbic=c["dbic"], fixes=None, leaves=None,
+                             breaks=None, screened_out=True)
+                        for key, value in c["params"].items())
     return rows
 
 

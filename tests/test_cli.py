@@ -45,7 +45,8 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--grpc-port": ["port", "1-65535"], "--memory-limit": ["75%", "4GB"],
                 "--vtk": ["flag", "ParaView"], "--format": ["table", "json", "csv", "parquet"],
                 "--fail-on-disagreement": ["flag", "code 3"], "--csv": ["path", "CSV"],
-                "--limits": ["auto", "all", "none"]}
+                "--limits": ["auto", "all", "none"],
+                "--screen": ["flag", "half the seeds"]}
 
 
 def _flat(text: str) -> str:

@@ -207,7 +207,9 @@ class _Landscape:
             v = dict(e.values)
             z = {"air_drag": 1.0 + abs(v.get("c_d", 0) - 0.7),
                  "plate_friction": 0.5 + 40 * abs(v.get("mu_p", 0) - 0.02),
-                 "wall_friction": 2.0 + abs(v.get("scale", 1) - 0.8)}[e.name]
+                 "wall_friction": 2.0 + abs(v.get("scale", 1) - 0.8),
+                 "cohesion": 6.0 + abs(v.get("gamma", 0) - 0.1),
+                 "grain_shape": 7.0 + abs(v.get("angularity", 0) - 0.5)}[e.name]
         row = SimpleNamespace(z=z, agrees=z < 2, line=7)
         return SimpleNamespace(score=z * z, rows=[row], n_scored=1)
 
@@ -239,3 +241,69 @@ def test_candidates_searched_in_one_batch_fit_as_they_would_one_at_a_time():
     # the baseline, then rounds holding every candidate's points: the grids (5 each), ...
     assert ev.batches[0] == 1 and ev.batches[1] == 3 * GRID_POINTS
     assert len(ev.batches) <= 2 + REFINE_STEPS + 1
+
+
+def test_screening_fits_only_the_front_runners_and_names_what_it_dropped():
+    """Five candidates on the bowl landscape (chi-square minima 0.25, 1, 4, 36, 49 on one
+    measured value, so BIC = chi-square): the three within SCREEN_DBIC of the best are fitted in full,
+    exactly as without screening; the two far behind cost their coarse grid only and are
+    named, with their distance, in the verdict and the record."""
+    names = ["air_drag", "plate_friction", "wall_friction", "cohesion", "grain_shape"]
+    ev = _Batched()
+    res = diagnose(ev, names)
+    scr = res["screening"]
+    assert [c["effect"] for c in scr["candidates"]] == [
+        "plate_friction", "air_drag", "wall_friction", "cohesion", "grain_shape"]
+    assert [c["kept"] for c in scr["candidates"]] == [True, True, True, False, False]
+    # cohesion's grid holds its minimum (0.1 = 0.3 / 3); plate friction's best grid point
+    # is 0.1 / 9 (its minimum 0.02 lies between two points)
+    assert scr["candidates"][3]["dbic"] == pytest.approx(36 - (0.5 + 40 * (0.02 - 0.1 / 9)) ** 2)
+    assert {c["effect"] for c in res["candidates"]} == {"air_drag", "plate_friction",
+                                                        "wall_friction"}
+    for dropped in ("cohesion", "grain_shape"):
+        assert sum(1 for p in ev.asked if p and p[0].name == dropped) == GRID_POINTS
+        assert f"{dropped} (+" in res["verdict"]["text"]
+    full = diagnose(_Batched(), names, screen=False)
+    fits = {c["effect"]: c["params"] for c in full["candidates"]}
+    assert all(c["params"] == fits[c["effect"]] for c in res["candidates"])
+    assert res["verdict"]["effect"] == full["verdict"]["effect"] == "plate_friction"
+    assert len(ev.asked) < sum(1 for _ in _asked_without_screening(names))
+
+
+def _asked_without_screening(names):
+    ev = _Batched()
+    diagnose(ev, names, screen=False)
+    return ev.asked
+
+
+def test_screening_keeps_two_even_when_one_candidate_leads_far():
+    names = ["plate_friction", "cohesion", "grain_shape"]     # minima 0.25, 36, 49
+    scr = diagnose(_Batched(), names)["screening"]
+    assert [c["effect"] for c in scr["candidates"] if c["kept"]] == ["plate_friction",
+                                                                      "cohesion"]
+    assert "screening" not in diagnose(_Batched(), names[:2])   # two: nothing to screen
+
+
+def test_the_screening_view_runs_half_the_seeds_and_hands_them_to_the_full_one(tmp_path):
+    """Evaluator.screening(): the first half of the seeds (at least 2), counted in the parent,
+    and through the run cache the parent's evaluation of the same model runs only the rest.
+    None where it would save nothing (no run cache, or under 4 seeds... but 3 gives 2)."""
+    from orepass_app.runs.cache import RunCache
+    from orepass_app.study.measurements import Measurements
+
+    study = tmp_path / "s.toml"
+    study.write_text(TINY_STUDY.replace("seeds = 2", "seeds = 4"))
+    st = load_study(study)
+    settings = RunSettings(workers=2, cache=RunCache(tmp_path / "cache"))
+    meas = Measurements("none", ())
+    hits = []
+    ev = Evaluator(st, meas, settings, on_batch_run=lambda run, cached: hits.append(cached))
+    view = ev.screening()
+    assert view.seeds == 2 and view.runs_per_model() == 2
+    view(())
+    assert ev.runs == view.runs == 2 and hits == [False, False]
+    ev(())
+    assert ev.runs == 6 and sorted(hits[2:]) == [False, False, True, True]
+    assert Evaluator(st, meas, settings, seeds=3).screening().seeds == 2
+    assert Evaluator(st, meas, settings, seeds=2).screening() is None
+    assert Evaluator(st, meas, RunSettings(workers=1), seeds=4).screening() is None

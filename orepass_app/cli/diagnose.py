@@ -37,6 +37,14 @@ def print_diagnosis(result: dict) -> None:
                       f"{base['score']:.2f} -> {c['score']:.2f}", f"{c['bic']:.1f}",
                       f"{c['bic'] - best:+.1f}", str(len(c["fixes"])), str(len(c["leaves"])),
                       str(len(c["breaks"])))
+    screening = result.get("screening") or {}
+    for c in screening.get("candidates", []):
+        if not c["kept"]:
+            at = "all seeds" if screening["seeds"] is None else f"{screening['seeds']} seeds"
+            fitted = ", ".join(f"{k} = {v:.4g} (grid)" for k, v in c["params"].items())
+            score = "none" if c["score"] is None else f"{c['score']:.2f}"
+            table.add_row(f"{c['effect']} (screened out, {at})", fitted, score,
+                          f"{c['bic']:.1f}", f"+{c['dbic']:.1f} (screening)", "", "", "")
     out.print(table)
     v = result["verdict"]
     out.print(f"verdict: {v['status']}: {v['text']} ({result['runs']} runs)")
@@ -74,6 +82,11 @@ def diagnose_cmd(
                                "nothing_missing: one grid per candidate), all (also each "
                                "other candidate beside an explanation: one grid more each), "
                                "none."),
+    screen: bool = typer.Option(True, "--screen/--no-screen", help="A flag: with more than two "
+                                "candidates, first a coarse grid of each on half the seeds, "
+                                "then the full fit of the front-runners only (those within 10 "
+                                "of the best BIC, at least two); --no-screen fits every one "
+                                "in full."),
     *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""
@@ -87,7 +100,8 @@ def diagnose_cmd(
     with exit_codes(interrupted):
         dia = api.diagnose(study, measurements, comma_list(candidates) if candidates else None,
                            settings=settings, seeds=seeds, out_dir=out_dir,
-                           watch=ConsoleWatcher(on_ready=render), limits=limits)
+                           watch=ConsoleWatcher(on_ready=render), limits=limits,
+                           screen=screen)
     if out_dir is not None:
         say(f"wrote {out_dir / 'diagnose.json'}, diagnose.csv, diagnose.parquet and "
             f"{out_dir / 'diagnose.rrd'}")

@@ -15,6 +15,15 @@ a fit at a bound is flagged, never an explanation), "unexplained" (no candidate 
 something outside the library is missing). A candidate that is a value rather than physics (wall_friction) is reported as
 "nothing is missing, a value is off"; one that is a solver artefact (local_damping, offered
 only when asked for) as "matched only numerically".
+
+Screening (more than SCREEN_KEEP candidates): first every candidate's coarse grid on half the
+seeds (Evaluator.screening; at least 2 seeds per case), then the full search only for the
+front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate within
+SCREEN_DBIC of the best. A candidate that far behind on its own grid would need its
+refinement to gain more than "very strong" evidence (Kass & Raftery: over 10) to catch up.
+The screened runs are the first seeds of the full ones, so the full grid runs only the rest;
+the dropped candidates and their screening BIC are in the result ("screening") and the
+verdict's text.
 """
 
 from __future__ import annotations
@@ -35,6 +44,8 @@ BIC_INDISTINCT = 2.0     # Kass & Raftery: a difference below 2 is not worth a m
 BIC_MARGIN = 2.0         # ... so an explanation must beat the baseline by at least that
 BOUND_TOLERANCE = 0.02   # a fit within 2% of the range from a bound sits at the bound
 GOLDEN = (math.sqrt(5) - 1) / 2
+SCREEN_KEEP = 2          # front-runners always fitted in full after screening
+SCREEN_DBIC = 10.0       # ... and every candidate this close to the screening's best
 
 
 
@@ -209,14 +220,16 @@ LIMITS = ("auto", "all", "none")   # auto: after nothing_missing; all: after exp
 
 def diagnose(evaluate: Callable, candidates: list[str],
              progress: Callable[[str], None] | None = None,
-             partial: dict | None = None, limits: str = "auto") -> dict:
+             partial: dict | None = None, limits: str = "auto",
+             screen: bool = True) -> dict:
     """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready).
 
     `partial`, if given, is filled as the work goes (the baseline, each candidate's search
     path so far under "searching", then the fitted candidates), so an interrupted diagnosis
     can still show what it has. An `evaluate` with a `many` method (the Evaluator) gets each
     round of every candidate's search as one batch. `limits` (LIMITS): when to scan the
-    candidates for the largest value these data could miss (limits.py)."""
+    candidates for the largest value these data could miss (limits.py). `screen`: a first
+    look at every candidate before the full search of the front-runners (module doc)."""
     partial = {} if partial is None else partial
     base = evaluate(())
     n = len(base.rows)
@@ -228,8 +241,12 @@ def diagnose(evaluate: Callable, candidates: list[str],
                     evidence=-bic(base, 0) / 2, values=n, band_99=list(band),
                     failing=sorted(base_failing))
     partial["baseline"] = baseline
-    many = _as_batch(evaluate)
+    many = _remembered(_as_batch(evaluate))
     names = [] if agrees else candidates           # nothing to explain: no fitting needed
+    screening = None
+    if screen and len(names) > SCREEN_KEEP:
+        names, screening = screen_candidates(names, evaluate, many, progress)
+        partial["screening"] = screening
     fits = fit_effects(names, many, progress=progress,
                        searching=partial.setdefault("searching", {}))
     finals = many([((EffectSpec.of(n, fits[n][0]),), None) for n in names])
@@ -248,10 +265,80 @@ def diagnose(evaluate: Callable, candidates: list[str],
     out.sort(key=lambda c: c.bic)
     result = dict(baseline=baseline, candidates=[c.to_json_dict() for c in out],
                   verdict=verdict(baseline, out, band))
+    if screening is not None:
+        result["screening"] = screening
+        result["verdict"]["text"] += screening_sentence(screening)
     _add_limits(result, limits, many, base, candidates, band[1], out, finals, names,
                 progress)
     _add_next_measurement(result, evaluate, out)
     return result
+
+
+def _remembered(many: Callable) -> Callable:
+    """`many` with every model's comparison kept, so a model asked for again (a screened grid
+    point the full search asks for on the same seeds, a fit's final point) costs nothing
+    even with a plain evaluate function."""
+    seen: dict = {}
+
+    def key(model) -> tuple:
+        effects, material = model
+        return tuple(sorted(effects)), tuple(sorted((material or {}).items()))
+
+    def ask(models):
+        new = {key(m): m for m in models if key(m) not in seen}
+        if new:
+            seen.update(zip(new, many(list(new.values()))))
+        return [seen[key(m)] for m in models]
+
+    return ask
+
+
+def screen_candidates(names: list[str], evaluate, many: Callable,
+                      progress: Callable[[str], None] | None = None) -> tuple[list, dict]:
+    """The front-runners (module doc) and the screening's record: each candidate's best grid
+    point, its score and BIC at the screening's seeds, kept or not. On half the seeds where
+    the evaluator offers it (`screening()`), else on all of them (then the full search's grid
+    is already known)."""
+    cheap = getattr(evaluate, "screening", lambda: None)()
+    ask = many if cheap is None else _remembered(_as_batch(cheap))
+    models, owner = [], []
+    for n in names:
+        cls = get_effect(n)
+        off = {k: p.off for k, p in cls.params.items()}
+        for key, p in cls.params.items():
+            for x in _grid(p, GRID_POINTS):
+                models.append(((EffectSpec.of(n, {**off, key: x}),), None))
+                owner.append(n)
+    cmps = ask(models)
+    seeds = None if cheap is None else cheap.seeds
+    best: dict[str, tuple] = {}
+    for n, (effects, _), cmp in zip(owner, models, cmps):
+        b = bic(cmp, len(get_effect(n).params))
+        if progress:
+            values = ", ".join(f"{k}={v:.4g}" for k, v in effects[0].values.items())
+            at = "" if seeds is None else f" at {seeds} seeds"
+            progress(f"screening{at}: {n} {values}: score {_score(cmp)}")
+        if n not in best or b < best[n][0]:
+            best[n] = (b, dict(effects[0].values), cmp.score)
+    order = sorted(names, key=lambda n: best[n][0])
+    top = best[order[0]][0]
+    kept = [n for i, n in enumerate(order) if i < SCREEN_KEEP or best[n][0] - top < SCREEN_DBIC]
+    record = dict(seeds=seeds, keep=SCREEN_KEEP, dbic=SCREEN_DBIC,
+                  candidates=[dict(effect=n, params=best[n][1], score=best[n][2],
+                                   bic=best[n][0], dbic=best[n][0] - top, kept=n in kept)
+                              for n in order])
+    return [n for n in names if n in kept], record
+
+
+def screening_sentence(record: dict) -> str:
+    """What the verdict says of the candidates the screening dropped ("" if none)."""
+    dropped = [c for c in record["candidates"] if not c["kept"]]
+    if not dropped:
+        return ""
+    seeds = "all the seeds" if record["seeds"] is None else f"{record['seeds']} seeds"
+    return (f" Screened out on their coarse grid at {seeds} (BIC at least "
+            f"{record['dbic']:g} behind the best there): "
+            + ", ".join(f"{c['effect']} (+{c['dbic']:.1f})" for c in dropped) + ".")
 
 
 def _add_next_measurement(result: dict, evaluate, ranked: list[Candidate]) -> None:

@@ -17,7 +17,7 @@ from ..recording.diagnose_recording import write_diagnose_recording
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
 from ..tables import diagnosis_rows, write_tables
-from .diagnose import GRID_POINTS, LIMITS, diagnose, planned_evaluations
+from .diagnose import GRID_POINTS, LIMITS, SCREEN_KEEP, diagnose, planned_evaluations
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
 from .watch import Interrupted, Watcher
@@ -26,9 +26,11 @@ from .watch import Interrupted, Watcher
 def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                    candidates: list[str] | None, settings: RunSettings, *,
                    seeds: int | None = None, out_dir: Path | None = None,
-                   watch: Watcher = Watcher(), limits: str = "auto") -> dict:
+                   watch: Watcher = Watcher(), limits: str = "auto",
+                   screen: bool = True) -> dict:
     """`candidates` None: every physics and value effect (effects.default_candidates).
-    `limits`: when to scan for what the data could miss (diagnose.LIMITS)."""
+    `limits`: when to scan for what the data could miss (diagnose.LIMITS); `screen`: a
+    first look at every candidate before the full fit of the front-runners."""
     study, meas = load_study_and_measurements(study_ref, measurements)
     names = default_candidates() if candidates is None else candidates
     if limits not in LIMITS:
@@ -46,6 +48,8 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
             watch.notice(notice)
     evaluate = Evaluator(study, meas, settings, seeds=seeds)
     planned = 1 + sum(planned_evaluations(n) for n in names)     # the baseline, the searches
+    if screen and len(names) > SCREEN_KEEP:                     # the screening's grids
+        planned += sum(len(get_effect(n).params) for n in names) * GRID_POINTS
     if limits == "all":                                         # the scans beside the best
         planned += sum(len(get_effect(n).params) for n in names) * GRID_POINTS
     steps = [0]
@@ -59,7 +63,7 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
         with watch.runs(planned * evaluate.runs_per_model(), "diagnose, at most") as track:
             evaluate.on_batch_run = track.on_run
             result = diagnose(evaluate, names, progress=progress, partial=partial,
-                              limits=limits)
+                              limits=limits, screen=screen)
     except KeyboardInterrupt:
         path = None if out_dir is None else out_dir / "diagnose.partial.json"
         if path is not None:

@@ -7,6 +7,7 @@ by their physics, not by their luck, and a value asked for twice is computed onc
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
@@ -15,6 +16,9 @@ from .compare import Comparison, compare
 from .scatter import pilot_scatter
 from ..runs.ensemble import run_studies
 from ..runs.settings import RunSettings
+
+
+SCREEN_MIN_SEEDS = 2     # a screening ensemble still measures its own scatter
 
 
 @dataclass
@@ -29,6 +33,7 @@ class Evaluator:
     runs: int = 0
     scatter: object = None          # scatter.Scatter of the one-seed cases, once measured
     _piloted: bool = False
+    _parent: "Evaluator | None" = None   # a screening view counts its runs there too
 
     def __call__(self, effects: Sequence[EffectSpec] = (),
                  material: dict[str, float] | None = None) -> Comparison:
@@ -47,7 +52,7 @@ class Evaluator:
                                 failures=self.failures,
                                 on_run=self.on_batch_run)
             for k, study, ensembles in zip(todo, studies, batch):
-                self.runs += sum(len(v) for v in ensembles.values())
+                self._count(sum(len(v) for v in ensembles.values()))
                 self.cache[k] = compare(study, self.measurements, ensembles, self.scatter)
         return [self.cache[k] for k in keys]
 
@@ -57,7 +62,26 @@ class Evaluator:
             self._piloted = True
             self.scatter = pilot_scatter(self.study, self.measurements, self.settings,
                                          self.seeds, failures=self.failures)
-            self.runs += self.scatter.runs if self.scatter else 0
+            self._count(self.scatter.runs if self.scatter else 0)
+
+    def _count(self, runs: int) -> None:
+        self.runs += runs
+        if self._parent is not None:
+            self._parent._count(runs)
+
+    def screening(self) -> "Evaluator | None":
+        """A cheaper view for a first look (diagnose's screening): the same study,
+        measurements and settings on the first half of the seeds (at least SCREEN_MIN_SEEDS,
+        so every case keeps a spread of its own). Those seeds are this evaluator's first
+        ones, so its later runs of the same models come from the run cache. None when that
+        saves nothing: a case with fewer seeds than twice the minimum, or no run cache (the
+        screened runs would run again)."""
+        fewest = min(len(self.study.seeds(c, self.seeds)) for c in self.study.cases)
+        seeds = max(SCREEN_MIN_SEEDS, fewest // 2)
+        if self.settings.cache is None or seeds >= fewest:
+            return None
+        return dataclasses.replace(self, seeds=seeds, cache={}, runs=0, scatter=None,
+                                   _piloted=True, _parent=self)
 
     def ensembles(self, effects: Sequence[EffectSpec] = ()) -> dict[str, list]:
         """The runs of one model, per case: through the run cache, so a model evaluated before
