@@ -10,6 +10,11 @@ finish, so an interrupted sweep resumes where it stopped (entries already there 
     python benchmarks/diagnose_confusion.py                        # the default sweep
     python benchmarks/diagnose_confusion.py --hidden plate_friction:mu_p=0.01 --replicates 2
     python benchmarks/diagnose_confusion.py --report                # print the matrix only
+    python benchmarks/diagnose_confusion.py --no-screen --results results/x.json   # no screening
+
+With screening (diagnose's default) each entry also records the screening: which candidates it
+kept, and the hidden effect's place and BIC distance there (the check that screening never
+drops the true effect; the report counts the drops).
 
 A hidden effect that leaves no mark above the noise should come back "nothing_missing": that is
 the right answer for it, and the matrix shows it as such.
@@ -40,13 +45,16 @@ from orepass_app.study.measurements import Measurements  # noqa: E402
 from orepass_app.study.study_file import load_study  # noqa: E402
 from orepass_app.study.synth import TRUTH_FIRST_SEED, synthesize  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from _common import machine_info, write_json  # noqa: E402
+
 RESULTS = ROOT / "benchmarks" / "results" / "diagnose_confusion.json"
 DEFAULT_HIDDEN = ["none", "plate_friction:mu_p=0.01", "wall_friction:scale=0.6",
                   "rolling_resistance:mu_r=0.2", "cohesion:gamma=0.15", "air_drag:c_d=1.0"]
 
 
 def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
-              noise: float, workers: int) -> dict:
+              noise: float, workers: int, screen: bool = True) -> dict:
     t0 = time.perf_counter()
     effects = () if hidden == "none" else (EffectSpec.parse(hidden, "--hidden"),)
     truth = dataclasses.replace(study.with_effects(effects) if effects else study,
@@ -58,7 +66,7 @@ def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
     meas = Measurements(f"synth({hidden}, replicate {replicate})", tuple(rows))
     ev = Evaluator(study, meas, settings, seeds=seeds)
     result = diagnose(ev, default_candidates(),
-                      progress=lambda s: print(f"    {s}", flush=True))
+                      progress=lambda s: print(f"    {s}", flush=True), screen=screen)
     v = result["verdict"]
     entry = dict(hidden=hidden, replicate=replicate, status=v["status"], diagnosed=v["effect"],
                  params=v["params"], indistinguishable=v.get("indistinguishable", []),
@@ -70,6 +78,15 @@ def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
         true_name, true_values = effects[0].name, effects[0].values
         if v["effect"] == true_name:
             entry["recovery_error"] = {k: v["params"][k] / x - 1 for k, x in true_values.items()}
+    if result.get("screening"):
+        scr = result["screening"]["candidates"]
+        entry["screening"] = dict(seeds=result["screening"]["seeds"],
+                                  kept=[c["effect"] for c in scr if c["kept"]],
+                                  order=[(c["effect"], c["dbic"]) for c in scr])
+        if effects:
+            place = [c["effect"] for c in scr].index(effects[0].name)
+            entry["screening"].update(true_place=place + 1, true_dbic=scr[place]["dbic"],
+                                      true_kept=scr[place]["kept"])
     return entry
 
 
@@ -92,6 +109,12 @@ def report(entries: list[dict]) -> str:
     for e in amb:
         lines.append(f"{e['hidden']}: {e['diagnosed']} indistinguishable from "
                      f"{', '.join(e['indistinguishable'])}")
+    screened = [e["screening"] for e in entries if "true_kept" in e.get("screening", {})]
+    if screened:
+        dropped = sum(not s["true_kept"] for s in screened)
+        lines.append(f"screening dropped the hidden effect in {dropped} of {len(screened)} "
+                     f"entries (its place there: "
+                     f"{', '.join(str(s['true_place']) for s in screened)})")
     wall = sum(e["wall_s"] for e in entries)
     lines.append(f"{len(entries)} diagnoses, {sum(e['runs'] for e in entries)} runs, "
                  f"{wall / 60:.0f} min")
@@ -107,8 +130,12 @@ def main() -> int:
     ap.add_argument("--noise", type=float, default=0.02)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--report", action="store_true")
+    ap.add_argument("--no-screen", dest="screen", action="store_false",
+                    help="fit every candidate in full (diagnose --no-screen)")
+    ap.add_argument("--results", type=Path, default=RESULTS, help="the JSON to resume and write")
     args = ap.parse_args()
-    entries = json.loads(RESULTS.read_text())["entries"] if RESULTS.exists() else []
+    out = args.results
+    entries = json.loads(out.read_text())["entries"] if out.exists() else []
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {(e["hidden"], e["replicate"]) for e in entries}
@@ -118,13 +145,13 @@ def main() -> int:
                     continue
                 print(f"hidden {hidden}, replicate {rep}", flush=True)
                 entries.append(one_entry(study, hidden, rep, args.seeds, args.truth_seeds,
-                                         args.noise, args.workers))
+                                         args.noise, args.workers, args.screen))
                 print(f"  -> {entries[-1]['status']} {entries[-1]['diagnosed']} "
                       f"{entries[-1]['params']} ({entries[-1]['wall_s']:.0f} s)", flush=True)
-                tmp = RESULTS.with_suffix(".json.tmp")
-                tmp.write_text(json.dumps(dict(entries=entries, settings=vars(args)),
-                                          indent=1))
-                os.replace(tmp, RESULTS)
+                settings = {k: str(v) if isinstance(v, Path) else v
+                            for k, v in vars(args).items()}
+                write_json(out, dict(entries=entries, settings=settings,
+                                     machine=machine_info()))
     print(report(entries))
     return 0
 

@@ -87,6 +87,12 @@ def diagnose_cmd(
                                 "then the full fit of the front-runners only (those within 10 "
                                 "of the best BIC, at least two); --no-screen fits every one "
                                 "in full."),
+    reuse_settle: bool = typer.Option(False, "--reuse-settle/--settle-each", help="A flag: "
+                                      "the search releases every model from the baseline's "
+                                      "settled state (settle once per case and seed, effects "
+                                      "acting from the gate's opening), then evaluates each "
+                                      "fitted candidate by the full path (settled with its "
+                                      "effect) for the verdict."),
     *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""
@@ -101,7 +107,7 @@ def diagnose_cmd(
         dia = api.diagnose(study, measurements, comma_list(candidates) if candidates else None,
                            settings=settings, seeds=seeds, out_dir=out_dir,
                            watch=ConsoleWatcher(on_ready=render), limits=limits,
-                           screen=screen)
+                           screen=screen, reuse_settle=reuse_settle)
     if out_dir is not None:
         say(f"wrote {out_dir / 'diagnose.json'}, diagnose.csv, diagnose.parquet and "
             f"{out_dir / 'diagnose.rrd'}")

@@ -109,7 +109,9 @@ class Simulation:
     """The seed's procedure as separate phases, so tests and benchmarks can stop between them."""
 
     def __init__(self, scenario, seed: int, *, recorder: Recorder | None = None,
-                 on_progress: Callable[[Progress], None] | None = None):
+                 on_progress: Callable[[Progress], None] | None = None, fill=None):
+        """`fill`: the grains to build the World from instead of the seed's draw (a settled
+        state released again, settled.py)."""
         self.wall0 = time.perf_counter()
         self.scenario, self.seed = scenario, seed
         self.recorder, self.on_progress = recorder, on_progress
@@ -125,7 +127,8 @@ class Simulation:
                 **{k: v for k, v in (("material", material), ("particles", particles)) if v})
             self.scenario = scenario
         self.geom = geom = build_geometry(scenario)
-        self.world = world = World(scenario, geom, generate_fill(scenario, geom, rng),
+        self.world = world = World(scenario, geom,
+                                   generate_fill(scenario, geom, rng) if fill is None else fill,
                                    effects=effects)
         pr, ob = scenario.procedure, scenario.observe
         self.guard = TunnellingGuard(world, f"{scenario.source} (seed {seed})")

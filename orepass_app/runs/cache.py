@@ -82,17 +82,23 @@ def code_digest() -> str:
 
 
 def job_key(scenario, seed: int, flow_time: float | None,
-            effect_modules: tuple[str, ...] = ()) -> str:
+            effect_modules: tuple[str, ...] = (), settle_from=None) -> str:
     """The hash of everything that determines a run's result; `effect_modules` are the user
-    effect files of the run settings (their content counts, not their path)."""
+    effect files of the run settings (their content counts, not their path); `settle_from`,
+    the scenario whose settled state a run is released from (engine/settled.py)."""
     import numpy
     import pymunk
 
     from ..effects.base import inline_digest
 
-    content = dataclasses.asdict(scenario)
-    content.pop("source", None)                 # where the file lives does not matter
-    blob = json.dumps(dict(orepass=__version__, code=code_digest(), scenario=content,
+    def plain(sc) -> dict:
+        content = dataclasses.asdict(sc)
+        content.pop("source", None)             # where the file lives does not matter
+        return content
+
+    released = {} if settle_from is None else dict(released_from=plain(settle_from))
+    blob = json.dumps(dict(orepass=__version__, code=code_digest(), scenario=plain(scenario),
+                           **released,
                            engine=(pymunk.version, pymunk.chipmunk_version, numpy.__version__),
                            seed=int(seed),
                            flow_time=flow_time,

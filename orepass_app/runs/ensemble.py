@@ -38,8 +38,8 @@ def run_studies(studies: Sequence, settings: RunSettings = RunSettings(), *,
                 on_done: Callable[[int, str, int, int], None] | None = None,
                 failures: list | None = None,
                 on_run: Callable[[object, bool], None] | None = None,
-                on_result: Callable[[int, str, int, object], None] | None = None
-                ) -> list[dict[str, list]]:
+                on_result: Callable[[int, str, int, object], None] | None = None,
+                released_from: Sequence | None = None) -> list[dict[str, list]]:
     """`run_study` of several studies (the grid points of a diagnosis or a sweep) as one
     batch: every run of every study goes to the pool at once, so no study waits for the
     slowest run of the one before it. Results are those of `run_study` on each, in order.
@@ -48,12 +48,21 @@ def run_studies(studies: Sequence, settings: RunSettings = RunSettings(), *,
     cached)` is called with each finished run (the cache's first), for a progress line over
     the batch. `on_result(k, case, i, result)` hands over each finished run of study k with
     its place i in the batch (what a caller interrupted mid-batch can still summarise).
+    `released_from[k]`, if given and not None: a study whose cases (in the same order) study
+    k's runs are released from, settled once instead of per model (engine/settled.py), where
+    the case's model allows it (`settled.reusable`).
     """
+    from ..engine.settled import reusable
+
     jobs, owner = [], []
     for k, study in enumerate(studies):
-        for case in study.cases:
+        base = released_from[k] if released_from else None
+        for c, case in enumerate(study.cases):
+            origin = None if base is None else base.cases[c].scenario
+            if origin is not None and not reusable(case.scenario, origin):
+                origin = None
             for seed in study.seeds(case, seeds):
-                jobs.append(Job(case.scenario, seed))
+                jobs.append(Job(case.scenario, seed, settle_from=origin))
                 owner.append((k, case.name))
     totals = {key: owner.count(key) for key in set(owner)}
     done = dict.fromkeys(totals, 0)

@@ -9,7 +9,7 @@ run again in a fresh pool (`_run_on_pools`).
 from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 from ..engine.simulation import RunResult, run
@@ -22,6 +22,10 @@ class Job:
     scenario: object          # a Scenario
     seed: int
     flow_time: float | None = None
+    # released from the settled state of this Scenario (same seed) instead of settling its
+    # own (engine/settled.py); settle_key: that settle's run key, set by run_jobs
+    settle_from: object = None
+    settle_key: str | None = None
 
 
 def _init_worker(paths: tuple[str, ...], inline: bytes = b"") -> None:
@@ -56,6 +60,11 @@ def _run_job(job: Job) -> RunResult | FailedRun:
     from ..errors import PhysicsError
 
     try:
+        if job.settle_from is not None:
+            from ..engine.settled import run_released
+
+            return run_released(job.scenario, job.seed, job.settle_from, job.settle_key,
+                                job.flow_time)
         return run(job.scenario, job.seed, flow_time=job.flow_time)
     except PhysicsError as exc:
         return FailedRun(job.scenario.name, job.seed, str(exc))
@@ -125,7 +134,10 @@ def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
 
     cache, workers = settings.cache, settings.processes
     results: list[RunResult | None] = [None] * len(jobs)
-    keys = [job_key(j.scenario, j.seed, j.flow_time, settings.effect_modules)
+    jobs = [j if j.settle_from is None else
+            replace(j, settle_key=job_key(j.settle_from, j.seed, None, settings.effect_modules))
+            for j in jobs]
+    keys = [job_key(j.scenario, j.seed, j.flow_time, settings.effect_modules, j.settle_from)
             for j in jobs] if cache else []
     todo = []
     for i, job in enumerate(jobs):

@@ -249,7 +249,11 @@ def diagnose(evaluate: Callable, candidates: list[str],
         partial["screening"] = screening
     fits = fit_effects(names, many, progress=progress,
                        searching=partial.setdefault("searching", {}))
-    finals = many([((EffectSpec.of(n, fits[n][0]),), None) for n in names])
+    # each fit evaluated by the full path (every model settled with its own effects), where
+    # the search went by the released one (Evaluator.reuse_settle)
+    full = getattr(evaluate, "full_path", lambda: evaluate)()
+    confirm = many if full is evaluate else _remembered(_as_batch(full))
+    finals = confirm([((EffectSpec.of(n, fits[n][0]),), None) for n in names])
     for name, cmp in zip(names, finals):
         params, sigma, path = fits[name]
         failing = _lines(cmp, False)
@@ -268,7 +272,7 @@ def diagnose(evaluate: Callable, candidates: list[str],
     if screening is not None:
         result["screening"] = screening
         result["verdict"]["text"] += screening_sentence(screening)
-    _add_limits(result, limits, many, base, candidates, band[1], out, finals, names,
+    _add_limits(result, limits, confirm, base, candidates, band[1], out, finals, names,
                 progress)
     _add_next_measurement(result, evaluate, out)
     return result

@@ -27,10 +27,12 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                    candidates: list[str] | None, settings: RunSettings, *,
                    seeds: int | None = None, out_dir: Path | None = None,
                    watch: Watcher = Watcher(), limits: str = "auto",
-                   screen: bool = True) -> dict:
+                   screen: bool = True, reuse_settle: bool = False) -> dict:
     """`candidates` None: every physics and value effect (effects.default_candidates).
     `limits`: when to scan for what the data could miss (diagnose.LIMITS); `screen`: a
-    first look at every candidate before the full fit of the front-runners."""
+    first look at every candidate before the full fit of the front-runners; `reuse_settle`:
+    the search releases every model from the baseline's settled state (engine/settled.py),
+    each fitted candidate is then evaluated by the full path."""
     study, meas = load_study_and_measurements(study_ref, measurements)
     names = default_candidates() if candidates is None else candidates
     if limits not in LIMITS:
@@ -46,7 +48,7 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     for notice in [*meas.notices, one_seed_notice(study, seeds)]:
         if notice:
             watch.notice(notice)
-    evaluate = Evaluator(study, meas, settings, seeds=seeds)
+    evaluate = Evaluator(study, meas, settings, seeds=seeds, reuse_settle=reuse_settle)
     planned = 1 + sum(planned_evaluations(n) for n in names)     # the baseline, the searches
     if screen and len(names) > SCREEN_KEEP:                     # the screening's grids
         planned += sum(len(get_effect(n).params) for n in names) * GRID_POINTS

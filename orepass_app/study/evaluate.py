@@ -34,6 +34,9 @@ class Evaluator:
     scatter: object = None          # scatter.Scatter of the one-seed cases, once measured
     _piloted: bool = False
     _parent: "Evaluator | None" = None   # a screening view counts its runs there too
+    # release every model with effects from the baseline's settled state (settled.py): the
+    # fast path a diagnosis steers by; `full_path()` is the same evaluator without it
+    reuse_settle: bool = False
 
     def __call__(self, effects: Sequence[EffectSpec] = (),
                  material: dict[str, float] | None = None) -> Comparison:
@@ -48,9 +51,11 @@ class Evaluator:
         todo = list(dict.fromkeys(k for k in keys if k not in self.cache))
         studies = [self._study(*k) for k in todo]
         if todo:
+            bases = [self.study if self.reuse_settle and k != ((), ()) else None
+                     for k in todo]
             batch = run_studies(studies, self.settings, seeds=self.seeds,
                                 failures=self.failures,
-                                on_run=self.on_batch_run)
+                                on_run=self.on_batch_run, released_from=bases)
             for k, study, ensembles in zip(todo, studies, batch):
                 self._count(sum(len(v) for v in ensembles.values()))
                 self.cache[k] = compare(study, self.measurements, ensembles, self.scatter)
@@ -68,6 +73,13 @@ class Evaluator:
         self.runs += runs
         if self._parent is not None:
             self._parent._count(runs)
+
+    def full_path(self) -> "Evaluator":
+        """This evaluator, or where it releases from the baseline's settle, a view that
+        settles every model with its own effects (what a verdict's numbers come from)."""
+        if not self.reuse_settle:
+            return self
+        return dataclasses.replace(self, reuse_settle=False, cache={}, runs=0, _parent=self)
 
     def screening(self) -> "Evaluator | None":
         """A cheaper view for a first look (diagnose's screening): the same study,

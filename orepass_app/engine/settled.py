@@ -1,0 +1,134 @@
+"""Settle once, release many times: a settled, trimmed pass kept as plain arrays, and runs
+released from it with other effects or material values (the fast path of a diagnosis).
+
+Why plain arrays and not a copy of the pymunk space: a space copy pickles every cached
+contact and is quadratic in pymunk 7 (minutes at 16,000 grains), and a state rebuilt from
+numbers is the same whatever process or order made it. What the rebuilt World lacks is the
+contact solver's warm start (last step's impulses): the settled bed re-seats within a few
+steps after release.
+
+The rule for effects that act while settling: on this path every effect acts from the gate's
+opening; fill and settle are the contact model alone, as in the study's baseline. An effect
+that changes the grains themselves (`particle_overrides`, grain shape) cannot be released
+from another fill: such a model settles again (`reusable`). Where an effect shapes the packing
+(cohesion, rolling resistance, a wall friction while settling), the released run differs from
+one that settled with the effect; diagnose uses this path to steer its search and evaluates
+each fitted candidate by the full path (`tests/test_settle_reuse.py` checks the two agree).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from .packing import Fill
+from .simulation import RunResult, Simulation
+
+MEMO_STATES = 48          # settled states a process keeps (a few MB each at 1,500 grains)
+
+
+@dataclass
+class SettledState:
+    """Everything a released run needs of the settle that came before it."""
+
+    fill: Fill                  # the seed's grains; positions as settled
+    alive: np.ndarray           # (N,) bool: still in the pass after the trim
+    angle: np.ndarray           # (N,) rad
+    vel: np.ndarray             # (N, 2) m/s
+    angvel: np.ndarray          # (N,) rad/s
+    walls: tuple[str, ...]      # walls still present (the gate, the pass)
+    steps: int
+    time: float                 # s since the fill began
+    settle_info: dict
+    settle_series: tuple        # (t, ratio, ke) lists of the settle monitor
+    band: np.ndarray
+    n_release: int
+
+
+def reusable(scenario, base) -> bool:
+    """Whether `scenario` (the base with effects or material values added) can be released
+    from the base's settled state: the same grains, geometry and procedure."""
+    acting = [e for e in scenario.make_effects() if not e.is_off]
+    if any(e.particle_overrides(scenario.particles) for e in acting):
+        return False
+    same = ("geometry", "particles", "procedure", "solver", "observe")
+    return all(getattr(scenario, f) == getattr(base, f) for f in same)
+
+
+def settle(base, seed: int) -> SettledState:
+    """Fill, settle and trim the base scenario (its own effects acting, as always)."""
+    sim = Simulation(base, seed)
+    sim.settle()
+    sim.trim()
+    w = sim.world
+    n = len(w.radius)
+    st = w.read_state()
+    pos, angle = np.zeros((n, 2)), np.zeros(n)
+    vel, angvel = np.zeros((n, 2)), np.zeros(n)
+    pos[st.pid], angle[st.pid], vel[st.pid], angvel[st.pid] = st.pos, st.angle, st.vel, \
+        st.angvel
+    fill = Fill(positions=pos, radii=w.radius.copy(), shapes=w.shapes)
+    mon = sim.settle_monitor
+    return SettledState(fill=fill, alive=w.alive.copy(), angle=angle, vel=vel, angvel=angvel,
+                        walls=tuple(w.walls_present()), steps=w.steps, time=w.time,
+                        settle_info=dict(sim.settle_info),
+                        settle_series=(list(mon.t), list(mon.ratio), list(mon.ke)),
+                        band=sim.band.copy(), n_release=sim.n_release)
+
+
+def released(scenario, seed: int, state: SettledState) -> Simulation:
+    """A Simulation of `scenario` at the end of `state`'s settle, ready for `release()`:
+    the World built from the settled grains with `scenario`'s effects and material."""
+    sim = Simulation(scenario, seed, fill=state.fill)
+    w = sim.world
+    for pid in np.flatnonzero(state.alive):
+        body = w.body(int(pid))
+        body.angle = float(state.angle[pid])
+        body.velocity = tuple(state.vel[pid])
+        body.angular_velocity = float(state.angvel[pid])
+    w.remove_particles(np.flatnonzero(~state.alive))
+    for name in w.walls_present():
+        if name not in state.walls:
+            w.remove_wall(name)
+    w.steps, w.time = state.steps, state.time
+    sim.settle_info = dict(state.settle_info)
+    mon = sim.settle_monitor
+    mon.t, mon.ratio, mon.ke = (list(x) for x in state.settle_series)
+    sim.band, sim.n_release = state.band.copy(), state.n_release
+    return sim
+
+
+_MEMO: "OrderedDict[str, SettledState]" = OrderedDict()
+
+
+def settled_state(base, seed: int, key: str) -> SettledState:
+    """The base's settled state for `seed`, settled once per process (`key`: the base run's
+    cache key) and kept for the next variants."""
+    state = _MEMO.get(key)
+    if state is None:
+        state = settle(base, seed)
+        _MEMO[key] = state
+        while len(_MEMO) > MEMO_STATES:
+            _MEMO.popitem(last=False)
+    else:
+        _MEMO.move_to_end(key)
+    return state
+
+
+def run_released(scenario, seed: int, base, key: str,
+                 flow_time: float | None = None) -> RunResult:
+    """One run of `scenario` released from the settle of `base` (same seed)."""
+    if not reusable(scenario, base):
+        raise ValueError(f"{scenario.name} cannot be released from the settle of {base.name}")
+    sim = released(scenario, seed, settled_state(base, seed, key))
+    cap = scenario.procedure.flow_time_s if flow_time is None else flow_time
+    try:
+        sim.release()
+        sim.flow(cap)
+    except KeyboardInterrupt:
+        sim.end_reason = "interrupted"
+    result = sim.result()
+    return dataclasses.replace(result, settle=dict(result.settle, reused=True))
