@@ -11,6 +11,7 @@ finish, so an interrupted sweep resumes where it stopped (entries already there 
     python benchmarks/diagnose_confusion.py --hidden plate_friction:mu_p=0.01 --replicates 2
     python benchmarks/diagnose_confusion.py --report                # print the matrix only
     python benchmarks/diagnose_confusion.py --no-screen --results results/x.json   # no screening
+    python benchmarks/diagnose_confusion.py --reuse-settle ...      # diagnose --reuse-settle
 
 With screening (diagnose's default) each entry also records the screening: which candidates it
 kept, and the hidden effect's place and BIC distance there (the check that screening never
@@ -54,7 +55,8 @@ DEFAULT_HIDDEN = ["none", "plate_friction:mu_p=0.01", "wall_friction:scale=0.6",
 
 
 def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
-              noise: float, workers: int, screen: bool = True) -> dict:
+              noise: float, workers: int, screen: bool = True,
+              reuse_settle: bool = False) -> dict:
     t0 = time.perf_counter()
     effects = () if hidden == "none" else (EffectSpec.parse(hidden, "--hidden"),)
     truth = dataclasses.replace(study.with_effects(effects) if effects else study,
@@ -64,9 +66,11 @@ def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
     rows = synthesize(study, run_study(truth, settings, seeds=truth_seeds),
                       noise=noise, rng=np.random.default_rng(replicate))
     meas = Measurements(f"synth({hidden}, replicate {replicate})", tuple(rows))
-    ev = Evaluator(study, meas, settings, seeds=seeds)
+    ev = Evaluator(study, meas, settings, seeds=seeds, reuse_settle=reuse_settle)
+    # no detection-limit scan: what it costs and finds is benchmarks/detection_limits.py's
     result = diagnose(ev, default_candidates(),
-                      progress=lambda s: print(f"    {s}", flush=True), screen=screen)
+                      progress=lambda s: print(f"    {s}", flush=True), screen=screen,
+                      limits="none")
     v = result["verdict"]
     entry = dict(hidden=hidden, replicate=replicate, status=v["status"], diagnosed=v["effect"],
                  params=v["params"], indistinguishable=v.get("indistinguishable", []),
@@ -132,6 +136,9 @@ def main() -> int:
     ap.add_argument("--report", action="store_true")
     ap.add_argument("--no-screen", dest="screen", action="store_false",
                     help="fit every candidate in full (diagnose --no-screen)")
+    ap.add_argument("--reuse-settle", action="store_true",
+                    help="steer the search by runs released from the baseline's settle "
+                         "(diagnose --reuse-settle)")
     ap.add_argument("--results", type=Path, default=RESULTS, help="the JSON to resume and write")
     args = ap.parse_args()
     out = args.results
@@ -145,7 +152,8 @@ def main() -> int:
                     continue
                 print(f"hidden {hidden}, replicate {rep}", flush=True)
                 entries.append(one_entry(study, hidden, rep, args.seeds, args.truth_seeds,
-                                         args.noise, args.workers, args.screen))
+                                         args.noise, args.workers, args.screen,
+                                         args.reuse_settle))
                 print(f"  -> {entries[-1]['status']} {entries[-1]['diagnosed']} "
                       f"{entries[-1]['params']} ({entries[-1]['wall_s']:.0f} s)", flush=True)
                 settings = {k: str(v) if isinstance(v, Path) else v

@@ -66,6 +66,29 @@ def diagnosis_rows(result: dict) -> list[dict]:
     return rows
 
 
+def limit_rows(result: dict) -> list[dict]:
+    """diagnose's detection limits: a row per candidate, parameter and side of its "off"
+    value (the largest value these data could miss there); [] where none were scanned."""
+    limits = result.get("limits") or {}
+    return [dict(effect=name, parameter=key, side=side, off=entry["off"],
+                 unit=entry["unit"], limit=found["value"], at_bound=found["at_bound"],
+                 noticed_at=found["noticed_at"], basis=found["basis"],
+                 beside=limits.get("beside"))
+            for name, params in limits.get("candidates", {}).items()
+            for key, entry in params.items()
+            for side in ("below", "above") if side in entry
+            for found in (entry[side],)]
+
+
+def next_measurement_rows(result: dict) -> list[dict]:
+    """diagnose's next measurements: the quantities that would best separate the two
+    front-runners, best first (model_a is the first named in `between`); []: none ranked."""
+    found = result.get("next_measurement") or {}
+    a, b = (found.get("between") or [None, None])[:2]
+    return [dict(rank=i + 1, model_a_effect=a, model_b_effect=b, **row)
+            for i, row in enumerate(found.get("rows", []))]
+
+
 def sweep_rows(data: dict) -> list[dict]:
     """sweep: one row per grid point and case, the swept values as their own columns."""
     return [dict(**r["point"], case=r["case"], runs=r["runs"], arched=r["arched"],

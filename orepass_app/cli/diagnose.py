@@ -74,7 +74,9 @@ def diagnose_cmd(
     out_dir: Optional[Path] = out_option(
         None,
         "Output directory (a path): diagnose.json, diagnose.csv and diagnose.parquet (a row per "
-        "candidate and parameter) and diagnose.rrd (every evaluation's score per candidate)."),
+        "candidate and parameter), diagnose_limits.* and diagnose_next.* (the detection "
+        "limits and next measurements, where found) and diagnose.rrd (every evaluation's "
+        "score per candidate)."),
     fail: fail_option("the model as given fails the measurements (any verdict but "
                       "nothing_missing)") = False,
     limits: str = typer.Option("auto", "--limits", help="Detection limits, the largest value "
@@ -109,8 +111,10 @@ def diagnose_cmd(
                            watch=ConsoleWatcher(on_ready=render), limits=limits,
                            screen=screen, reuse_settle=reuse_settle)
     if out_dir is not None:
-        say(f"wrote {out_dir / 'diagnose.json'}, diagnose.csv, diagnose.parquet and "
-            f"{out_dir / 'diagnose.rrd'}")
+        extra = [f"{stem}.csv/.parquet" for stem in ("diagnose_limits", "diagnose_next")
+                 if (out_dir / f"{stem}.csv").exists()]
+        say(f"wrote {out_dir / 'diagnose.json'}, diagnose.csv, diagnose.parquet, "
+            + "".join(f"{e}, " for e in extra) + f"and {out_dir / 'diagnose.rrd'}")
     if serve:
         serve.files([out_dir / "diagnose.rrd"])
     if fail and dia.status != "nothing_missing":

@@ -1,7 +1,9 @@
 """`orepass diagnose`: which effect is missing, with its outputs and what an interrupt keeps.
 
 Outputs in the output directory: diagnose.json, diagnose.csv / diagnose.parquet (a row per
-candidate and parameter) and diagnose.rrd. On Ctrl-C the baseline and
+candidate and parameter), diagnose_limits.csv / .parquet (the detection limits, where
+scanned), diagnose_next.csv / .parquet (the next measurements, where ranked) and
+diagnose.rrd. On Ctrl-C the baseline and
 the candidates fitted so far go to diagnose.partial.json (no verdict); the finished runs are
 in the run cache, so the same command started again goes on where this one stopped.
 """
@@ -16,7 +18,7 @@ from ..recording.atomic import prepare_out_dir, write_json_atomic
 from ..recording.diagnose_recording import write_diagnose_recording
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
-from ..tables import diagnosis_rows, write_tables
+from ..tables import diagnosis_rows, limit_rows, next_measurement_rows, write_tables
 from .diagnose import GRID_POINTS, LIMITS, SCREEN_KEEP, diagnose, planned_evaluations
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
@@ -44,7 +46,8 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     if out_dir is not None:
         check_reachable(settings)           # before diagnose.json goes, not after
         prepare_out_dir(out_dir, "diagnose.json", "diagnose.csv", "diagnose.parquet",
-                        "diagnose.rrd")
+                        "diagnose.rrd", "diagnose_limits.csv", "diagnose_limits.parquet",
+                        "diagnose_next.csv", "diagnose_next.parquet")
     for notice in [*meas.notices, one_seed_notice(study, seeds)]:
         if notice:
             watch.notice(notice)
@@ -79,5 +82,9 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     if out_dir is not None:
         write_json_atomic(out_dir / "diagnose.json", result)
         write_tables(out_dir, "diagnose", diagnosis_rows(result))
+        for stem, rows in (("diagnose_limits", limit_rows(result)),
+                           ("diagnose_next", next_measurement_rows(result))):
+            if rows:
+                write_tables(out_dir, stem, rows)
         write_diagnose_recording(out_dir / "diagnose.rrd", result)
     return result
