@@ -12,6 +12,7 @@ study and seeds, timed the same way.
     python benchmarks/loop_speed.py                                  # the default workloads
     python benchmarks/loop_speed.py --workloads diagnose_quick --before d6b19e0
     python benchmarks/loop_speed.py --report                         # print the table only
+    python benchmarks/loop_speed.py --before 85f1379 --candidates default --after-args=--reuse-settle
 
 Results go to benchmarks/results/loop_speed.json, one entry per (workload, code) as each one
 finishes: an interrupted benchmark started again skips what it has.
@@ -90,7 +91,11 @@ def main() -> None:
     ap.add_argument("--workloads", default="compare_quick,diagnose_quick",
                     help=f"comma-separated, from {', '.join(WORKLOADS)}")
     ap.add_argument("--seeds", type=int, default=2)
-    ap.add_argument("--candidates", default="plate_friction,air_drag")
+    ap.add_argument("--candidates", default="plate_friction,air_drag",
+                    help="comma-separated, or 'default': diagnose's own default candidates")
+    ap.add_argument("--after-args", default="",
+                    help="options added to the measured code's diagnose and calibrate (e.g. "
+                         "'--reuse-settle', which the code before may not have)")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--report", action="store_true")
     a = ap.parse_args()
@@ -108,6 +113,8 @@ def run(a, data: dict) -> None:
     after = subprocess.run(["git", "rev-parse", "--short", a.after], cwd=ROOT, check=True,
                            capture_output=True, text=True).stdout.strip()
     config = dict(seeds=a.seeds, candidates=a.candidates, before=a.before, after=after)
+    if a.after_args:
+        config["after_args"] = a.after_args
     done = {(e["workload"], e["code"]) for e in data["entries"] if e["config"] == config}
     with tempfile.TemporaryDirectory(prefix="loop-speed-") as tmp:
         tmp = Path(tmp)
@@ -122,7 +129,9 @@ def run(a, data: dict) -> None:
                         continue
                     out = tmp / f"{name}-{code}"
                     args = [x.format(seeds=a.seeds, candidates=a.candidates, out=out)
-                            for x in template]
+                            for x in _template(template, a.candidates)]
+                    if code == "after" and template[0] != "compare":
+                        args += a.after_args.split()
                     if meas is not None:
                         args += ["--measurements", str(meas)]
                     print(f"{name} ({code}): orepass {' '.join(args)}", flush=True)
@@ -137,6 +146,14 @@ def run(a, data: dict) -> None:
             for tree in trees.values():
                 subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT,
                                capture_output=True)
+
+
+def _template(template: list[str], candidates: str) -> list[str]:
+    """The command; `--candidates` left out for 'default' (the command's own choice)."""
+    if candidates != "default" or "--candidates" not in template:
+        return template
+    i = template.index("--candidates")
+    return template[:i] + template[i + 2:]
 
 
 def _measurements(tree: Path, study: str, hidden: str, tmp: Path) -> Path:
@@ -174,7 +191,8 @@ def report(data: dict) -> None:
         c = json.loads(cfg)
         wall = [f"{e['wall_s']:.0f}" if e else "-" for e in (b, a)]
         ratio = f"{a['wall_s'] / b['wall_s']:.2f}" if a and b else "-"
-        print(f"| {w} | {c['seeds']}, {c['candidates']} | {wall[0]} | {wall[1]} | {ratio} | "
+        extra = f" (after: {c['after_args']})" if c.get("after_args") else ""
+        print(f"| {w} | {c['seeds']}, {c['candidates']}{extra} | {wall[0]} | {wall[1]} | {ratio} | "
               f"{_outcome_text(b)} | {_outcome_text(a)} |")
     for (w, cfg, code), d in rows.items():
         base = rows.get(("compare_quick", cfg, code))
