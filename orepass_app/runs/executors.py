@@ -242,10 +242,12 @@ def _run_pool(jobs: Sequence[Job], todo: list[int], settings: RunSettings, finis
 
 def _expected_cost(job: Job) -> float:
     """A run's cost, roughly: grains times simulated time (steps). The pool takes the dearest
-    first, so a batch does not end waiting for one long run that started last."""
+    first, so a batch does not end waiting for one long run that started last. A run
+    released from a settled state (settled.py) pays for its flow only, mostly."""
     sc = job.scenario
     flow = sc.procedure.flow_time_s if job.flow_time is None else job.flow_time
-    return sc.particles.count * (sc.procedure.settle_max_s + flow) / sc.solver.dt_s
+    settle = 0.0 if job.settle_from is not None else sc.procedure.settle_max_s
+    return sc.particles.count * (settle + flow) / sc.solver.dt_s
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:
