@@ -282,17 +282,15 @@ def _remembered(many: Callable) -> Callable:
     """`many` with every model's comparison kept, so a model asked for again (a screened grid
     point the full search asks for on the same seeds, a fit's final point) costs nothing
     even with a plain evaluate function."""
+    from .evaluate import model_key
+
     seen: dict = {}
 
-    def key(model) -> tuple:
-        effects, material = model
-        return tuple(sorted(effects)), tuple(sorted((material or {}).items()))
-
     def ask(models):
-        new = {key(m): m for m in models if key(m) not in seen}
+        new = {model_key(*m): m for m in models if model_key(*m) not in seen}
         if new:
             seen.update(zip(new, many(list(new.values()))))
-        return [seen[key(m)] for m in models]
+        return [seen[model_key(*m)] for m in models]
 
     return ask
 

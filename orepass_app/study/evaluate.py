@@ -21,6 +21,13 @@ from ..runs.settings import RunSettings
 SCREEN_MIN_SEEDS = 2     # a screening ensemble still measures its own scatter
 
 
+def model_key(effects, material) -> tuple:
+    """One model, whatever the order its effects or material values were given in."""
+    key = tuple(sorted(effects))
+    mat = tuple(sorted((k, float(v)) for k, v in (material or {}).items()))
+    return key, mat
+
+
 @dataclass
 class Evaluator:
     study: object
@@ -105,11 +112,7 @@ class Evaluator:
         """Runs one new model costs: every case over its seeds."""
         return sum(len(self.study.seeds(c, self.seeds)) for c in self.study.cases)
 
-    @staticmethod
-    def _key(effects, material) -> tuple:
-        key = tuple(sorted(effects))                # the same model, whatever the order
-        mat = tuple(sorted((k, float(v)) for k, v in (material or {}).items()))
-        return key, mat
+    _key = staticmethod(model_key)
 
     def _study(self, key: tuple, mat: tuple):
         study = self.study.with_effects(key) if key else self.study
