@@ -256,28 +256,21 @@ def synth(study: str | Path | Study, csv: str | Path, *, hide=(), noise: float =
 def show(recording: str | Path, *, width: int | str = "auto", height: int = 640,
          served: bool | None = None):
     """A recording (an .rrd, or a run folder holding recording.rrd) in Rerun's viewer inline
-    in a notebook; returns what the notebook displays as the cell's output.
+    in a notebook; returns what the notebook displays as the cell's output: an IPython IFrame
+    (its `server` attribute: the viewer process).
 
-    With rerun-notebook (the `notebook` extra) it is that package's viewer widget. Without it
-    (or `served=True`), the web viewer that ships inside rerun-sdk serves the file on
-    127.0.0.1 (as `--serve` does) and an IFrame shows it: no second package whose version
-    must match the SDK's. The server lives as long as this Python process (the kernel)."""
+    The web viewer that ships inside rerun-sdk serves the file on 127.0.0.1 (as `--serve`
+    does, on free ports) and the IFrame shows it. The server lives as long as this Python
+    process (the notebook's kernel): stopped when it exits, killed by Linux if it dies.
+    Not rerun-notebook's widget: that package must be the SDK's exact version, and the
+    package index this project is built from has none for rerun-sdk 0.46. `served` is kept
+    for calls written for the widget and ignored: the viewer is always the served one."""
+    del served                                  # always served (see above)
     path = Path(recording)
     path = path / "recording.rrd" if path.is_dir() else path
     if not path.is_file():
         raise InputError(str(path), "recording", "no such file (an .rrd, or a run folder "
                                                  "holding recording.rrd)")
-    if not served:
-        try:
-            from rerun_notebook import Viewer
-        except ImportError:
-            if served is False:
-                raise ImportError("show(served=False) needs rerun-notebook: pip install "
-                                  "'orepass[notebook]'") from None
-        else:
-            viewer = Viewer(width=width, height=height)
-            viewer.send_rrd(path.read_bytes())      # queued until the viewer in the page is ready
-            return viewer
     return _served_frame(path, width, height)
 
 

@@ -248,24 +248,30 @@ def test_a_notebook_cell_run_twice_may_register_its_effect_again():
     assert proc.returncode == 0, proc.stderr
 
 
-def test_show_serves_the_web_viewer_when_asked_or_without_rerun_notebook(tmp_path):
-    """`served=True` (what a missing or mismatched rerun-notebook gets): the web viewer inside
-    rerun-sdk serves the file on 127.0.0.1, shown in an IFrame."""
+def test_show_serves_the_web_viewer_on_loopback_in_an_iframe(tmp_path):
+    """The web viewer inside rerun-sdk serves the file on 127.0.0.1, shown in an IFrame,
+    whatever `served` says (kept for old calls; rerun-notebook's widget is gone); the viewer
+    process ends when stopped; a missing recording is an InputError."""
     import urllib.request
 
     from orepass_app.recording.viewer_process import stop
     from test_network_bind import _wait_listening
 
     run = op.run("test/tiny", 1, out_dir=tmp_path / "run", flow_time=0.05)
-    frame = op.show(tmp_path / "run", served=True)
-    try:
-        port = int(frame.src.split(":")[2].split("/")[0])
-        assert _wait_listening(port) == {"127.0.0.1"}
-        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as reply:
-            assert reply.status == 200 and b"<html" in reply.read().lower()
-        assert "?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A" in frame.src
-        assert "<iframe" in frame._repr_html_() and run.complete
-    finally:
-        stop(frame.server)
+    assert run.complete
+    for kw in ({}, {"served": False}, {"served": True}):
+        frame = op.show(tmp_path / "run", **kw)
+        try:
+            port = int(frame.src.split(":")[2].split("/")[0])
+            assert _wait_listening(port) == {"127.0.0.1"}, kw
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as reply:
+                assert reply.status == 200 and b"<html" in reply.read().lower()
+            assert "?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A" in frame.src
+            grpc = int(frame.src.rsplit("%3A", 1)[1].split("%2F")[0])   # ...%3A<port>%2Fproxy
+            assert _wait_listening(grpc) == {"127.0.0.1"}, kw      # the recording's server
+            assert "<iframe" in frame._repr_html_()
+        finally:
+            stop(frame.server)
+        assert frame.server.poll() is not None                     # stopped, not orphaned
     with pytest.raises(InputError, match="no such file"):
         op.show(tmp_path / "nowhere.rrd")

@@ -58,8 +58,8 @@ def run_cmd(
                              "listen on (an IP address; default 127.0.0.1: this machine only; "
                              "0.0.0.0: every network interface, so anyone who reaches this "
                              "machine can watch). orepass starts the `rerun` executable with "
-                             "--bind itself: rerun 0.41's serve_web_viewer and spawn take no "
-                             "address and listen on 0.0.0.0."),
+                             "--bind itself: rerun's serve_web_viewer and spawn (0.46.1) take "
+                             "no address and listen on 0.0.0.0."),
     effects_module: EffectsModules = None,
 ):
     """Run one scenario: fill, settle, open the gate, flow; write result.json, recording.rrd,

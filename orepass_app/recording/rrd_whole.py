@@ -1,8 +1,9 @@
 """Is an .rrd file whole? rerun writes on a thread of its own and never tells the caller.
 
-rerun 0.41's FileSink writes from a background thread; a failed write (a full disk, a quota,
-`ulimit -f`) reaches only rerun's log, so the Python side would report success for a
-truncated file. A finished recording ends with the footer rerun writes last, when the sink
+rerun-sdk's FileSink (0.46.1, as 0.41) writes from a background thread; a failed write (a full
+disk, a quota, `ulimit -f`) reaches only rerun's log with its OS error, so the Python side would
+report success for a truncated file (a flush at most raises "File-writer thread shut down
+prematurely", without the cause). A finished recording ends with the footer rerun writes last, when the sink
 is finalized or disconnected (`RRF2FOOT` within the last bytes): every recording orepass
 writes is checked for it before it is renamed into place.
 """

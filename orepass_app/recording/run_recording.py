@@ -189,7 +189,8 @@ class RerunRecorder:
     server on `bind`:`grpc_port` and the web viewer on `bind`:`web_port`; the server keeps
     the recording for late browsers after `close()` until the process ends (see `close`).
     Both listen on `bind` only, 127.0.0.1 unless the caller says otherwise: a recording is
-    nobody else's business (viewer_process.py says how, since rerun 0.41's API cannot).
+    nobody else's business (viewer_process.py says how: rerun 0.46's serve_web_viewer and
+    spawn take no address).
     """
 
     def __init__(self, path: str | Path, *, fps: float = 30.0, contacts: bool = True,

@@ -1,10 +1,12 @@
 """The `rerun` executable, started by orepass with `--bind`, for `--serve` and `--spawn`.
 
-Why not rerun's Python API: in rerun-sdk 0.41, `rr.serve_web_viewer(web_port, open_browser,
-connect_to)` has no address parameter and listens on 0.0.0.0 (every network interface), and
-`rr.spawn(port, ...)` starts the viewer without `--bind`, whose default is 0.0.0.0 too. Only
-`rr.GrpcServerSink(bind_ip=...)` takes an address. The `rerun` executable that ships with the
-SDK takes `--bind` for both, so orepass starts it itself:
+Why not rerun's Python API: in rerun-sdk 0.46.1 (as in 0.41), `rr.serve_web_viewer(web_port,
+open_browser, connect_to)` has no address parameter and listens on 0.0.0.0 (every network
+interface), and `rr.spawn(port, ...)` starts the viewer without `--bind`, whose default is
+0.0.0.0 too. Of the sinks only `rr.GrpcServerSink(bind_ip=...)` takes an address. (0.46's
+`rr.Viewer.spawn(extra_args=...)` could pass `--bind` to a native viewer; the web viewer's page
+still has no such call.) The `rerun` executable that ships with the SDK takes `--bind` for
+both, so orepass starts it itself:
 
 - the web viewer: `rerun --serve-web --bind ADDR --web-viewer-port W URL` serves only the
   viewer's page (given a URL it starts no gRPC server of its own); the data stays in this
