@@ -1,7 +1,8 @@
 """Settle once, release many times (engine/settled.py): a released run is the same whatever
-process settled it, keeps the settle it came from, and a diagnosis that steers by released
-runs names the same effect, with the same value within the noise, as one that settles every
-model (the slow test)."""
+process settled it, keeps the settle it came from, only a model whose added effects leave a
+settled bed as it is gets released, and a diagnosis that steers by released runs names the
+same effect, with the same value within the noise, as one that settles every model (the slow
+test; its user drag declares `acts_while_settling = False` there, as air drag does)."""
 
 from __future__ import annotations
 
@@ -49,12 +50,18 @@ def test_a_released_run_starts_from_the_settle_of_its_base():
     assert again.flow_velocity == pytest.approx(full.flow_velocity, rel=0.15)
 
 
-def test_a_model_that_changes_the_grains_settles_again():
-    shape = dataclasses.replace(TINY, effects=(EffectSpec.of("grain_shape",
-                                                             {"angularity": 0.5}),))
-    assert settled.reusable(DRAG, TINY) and not settled.reusable(shape, TINY)
+@pytest.mark.parametrize("name, values", [("grain_shape", {"angularity": 0.5}),
+                                          ("cohesion", {"gamma": 0.1}),
+                                          ("plate_friction", {"mu_p": 0.01}),
+                                          ("wall_friction", {"scale": 0.8})])
+def test_a_model_whose_effect_acts_while_settling_settles_again(name, values):
+    """Only an effect that leaves a settled bed as it is (air drag) is released from a settle
+    made without it; the others (and a changed material) settle with it, as always."""
+    model = dataclasses.replace(TINY, effects=(EffectSpec.of(name, values),))
+    assert settled.reusable(DRAG, TINY) and not settled.reusable(model, TINY)
+    assert not settled.reusable(TINY.with_overrides(material={"friction_wall": 0.5}), TINY)
     with pytest.raises(ValueError, match="cannot be released"):
-        settled.run_released(shape, 1, TINY, "k")
+        settled.run_released(model, 1, TINY, "k")
 
 
 def test_a_released_run_has_its_own_cache_key():

@@ -18,6 +18,9 @@ class FluidDrag(Effect):
     params = {"c": Param(off=0.0, lo=0.0, hi=50.0, unit="1/s",
                          meaning="drag rate: the fluid stops a free grain in about 1/c s")}
     needs_contacts = False          # apply() gets contacts=None: no contact read for us
+    # a drag on grains at rest is zero, so the settled bed is the same with it or without:
+    # `diagnose --reuse-settle` may release our models from the baseline's settle
+    acts_while_settling = False
 
     def apply(self, world, bodies, contacts) -> None:
         force = np.zeros((len(world.radius), 2))

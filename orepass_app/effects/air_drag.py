@@ -28,6 +28,9 @@ class AirDrag(Effect):
     params = {"c_d": Param(off=0.0, lo=0.0, hi=1.5, unit="-",
                            meaning="drag coefficient of a grain (sphere 0.47)")}
     needs_contacts = False
+    # a drag on grains at rest is zero: the settled bed is the one without drag (only the
+    # fill's fall, which the settle erases, is slower)
+    acts_while_settling = False
 
     def apply(self, world, bodies, contacts) -> None:
         r = world.radius[bodies.pid]

@@ -78,6 +78,11 @@ class Effect:
     # True for a solver artefact rather than physics (PFC's local damping): never a default
     # diagnosis candidate, and a diagnosis that picks it says the match is numerical
     is_numerical: ClassVar[bool] = False
+    # False only where the settled bed is the same with the effect or without it (a force
+    # that needs motion, on grains at rest): then a run may be released from a settle made
+    # without it (engine/settled.py). Cohesion, rolling resistance, plate friction, a wall
+    # friction and the grain shape all change how the bed settles.
+    acts_while_settling: ClassVar[bool] = True
 
     @classmethod
     def kind(cls) -> str:

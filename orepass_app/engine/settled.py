@@ -7,13 +7,17 @@ numbers is the same whatever process or order made it. What the rebuilt World la
 contact solver's warm start (last step's impulses): the settled bed re-seats within a few
 steps after release.
 
-The rule for effects that act while settling: on this path every effect acts from the gate's
-opening; fill and settle are the contact model alone, as in the study's baseline. An effect
-that changes the grains themselves (`particle_overrides`, grain shape) cannot be released
-from another fill: such a model settles again (`reusable`). Where an effect shapes the packing
-(cohesion, rolling resistance, a wall friction while settling), the released run differs from
-one that settled with the effect; diagnose uses this path to steer its search and evaluates
-each fitted candidate by the full path (`tests/test_settle_reuse.py` checks the two agree).
+The rule for effects that act while settling: a model is released from the baseline's settle
+only where every effect it adds leaves a settled bed as it is (`Effect.acts_while_settling`
+False: air drag, a force that needs motion). Every other model settles with its own effects,
+as always (`reusable`). Released, an effect acts from the gate's opening. Why not release
+everything: with cohesion (0.15 N/m) hidden in data made by the full path, cohesion released
+from a plain settle scored 1.19 and 1.69 at the grid points around the hidden value (0.1,
+0.3 N/m) and 1.01 at best, against 0.80-0.85 for the best points of grain shape, air drag and
+wall friction: over 30 BIC behind on 168 values, so a screening steered by it would drop the
+true effect (benchmarks/results/confusion_reuse_cohesion_screening.txt). Cohesion shapes the
+bed the flow starts from.
+diagnose evaluates each fitted candidate by the full path in any case.
 """
 
 from __future__ import annotations
@@ -49,13 +53,17 @@ class SettledState:
 
 
 def reusable(scenario, base) -> bool:
-    """Whether `scenario` (the base with effects or material values added) can be released
-    from the base's settled state: the same grains, geometry and procedure."""
-    acting = [e for e in scenario.make_effects() if not e.is_off]
-    if any(e.particle_overrides(scenario.particles) for e in acting):
+    """Whether `scenario` (the base with effects added) can be released from the base's
+    settled state: the same grains, geometry, material and procedure, and every added effect
+    one that leaves a settled bed as it is (`Effect.acts_while_settling` False)."""
+    from ..effects import get_effect
+
+    same = ("geometry", "particles", "material", "procedure", "solver", "observe")
+    if not all(getattr(scenario, f) == getattr(base, f) for f in same):
         return False
-    same = ("geometry", "particles", "procedure", "solver", "observe")
-    return all(getattr(scenario, f) == getattr(base, f) for f in same)
+    added = set(scenario.effects) - set(base.effects)
+    return set(base.effects) <= set(scenario.effects) and not any(
+        get_effect(spec.name).acts_while_settling for spec in added)
 
 
 def settle(base, seed: int) -> SettledState:
