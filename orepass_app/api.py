@@ -170,16 +170,17 @@ class Diagnosis(_Answer):
 def diagnose(study: str | Path | Study, measurements=None, candidates: list[str] | None = None,
              *, seeds: int | None = None, out_dir: str | Path | None = None,
              watch: Watcher | None = None, settings: RunSettings | None = None,
-             limits: str = "auto", screen: bool = True, reuse_settle: bool = False,
+             limits: str = "auto", screen: bool = False, reuse_settle: bool = False,
              **runner) -> Diagnosis:
     """Which effect is missing: each candidate (default: every physics and value effect)
     fitted within its bounds, ranked by BIC, and a verdict. `limits`: "auto" scans every
     candidate after a nothing_missing verdict for the largest value the data could miss,
     "all" also the others beside an explanation, "none" never. `screen`: with more than two
     candidates, a first look on half the seeds, then the full fit of the front-runners only
-    (False: every candidate in full). `reuse_settle`: the search releases every model from the
-    baseline's settled state instead of settling each (about half a quick run's cost), and
-    each fitted candidate is evaluated again by the full path for the verdict."""
+    (default False, every candidate in full, until the confusion benchmark has checked it).
+    `reuse_settle`: models whose added effects leave a settled bed as it is (air drag) are
+    released from the baseline's settled state instead of settling their own; each fitted
+    candidate is evaluated again by the full path for the verdict."""
     from .study.diagnose_study import diagnose_study
 
     return Diagnosis(diagnose_study(study, measurements, candidates,

@@ -46,8 +46,8 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--vtk": ["flag", "ParaView"], "--format": ["table", "json", "csv", "parquet"],
                 "--fail-on-disagreement": ["flag", "code 3"], "--csv": ["path", "CSV"],
                 "--limits": ["auto", "all", "none"],
-                "--screen": ["flag", "half the seeds"],
-                "--reuse-settle": ["flag", "settled state", "full path"]}
+                "--screen": ["flag", "half the seeds", "Off by default"],
+                "--reuse-settle": ["flag", "settled", "full path"]}
 
 
 def _flat(text: str) -> str:

@@ -250,7 +250,7 @@ def test_screening_fits_only_the_front_runners_and_names_what_it_dropped():
     named, with their distance, in the verdict and the record."""
     names = ["air_drag", "plate_friction", "wall_friction", "cohesion", "grain_shape"]
     ev = _Batched()
-    res = diagnose(ev, names)
+    res = diagnose(ev, names, screen=True)
     scr = res["screening"]
     assert [c["effect"] for c in scr["candidates"]] == [
         "plate_friction", "air_drag", "wall_friction", "cohesion", "grain_shape"]
@@ -278,10 +278,10 @@ def _asked_without_screening(names):
 
 def test_screening_keeps_two_even_when_one_candidate_leads_far():
     names = ["plate_friction", "cohesion", "grain_shape"]     # minima 0.25, 36, 49
-    scr = diagnose(_Batched(), names)["screening"]
+    scr = diagnose(_Batched(), names, screen=True)["screening"]
     assert [c["effect"] for c in scr["candidates"] if c["kept"]] == ["plate_friction",
                                                                       "cohesion"]
-    assert "screening" not in diagnose(_Batched(), names[:2])   # two: nothing to screen
+    assert "screening" not in diagnose(_Batched(), names[:2], screen=True)   # two: nothing to screen
 
 
 def test_the_screening_view_runs_half_the_seeds_and_hands_them_to_the_full_one(tmp_path):

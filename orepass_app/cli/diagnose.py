@@ -84,17 +84,18 @@ def diagnose_cmd(
                                "nothing_missing: one grid per candidate), all (also each "
                                "other candidate beside an explanation: one grid more each), "
                                "none."),
-    screen: bool = typer.Option(True, "--screen/--no-screen", help="A flag: with more than two "
+    screen: bool = typer.Option(False, "--screen/--no-screen", help="A flag: with more than two "
                                 "candidates, first a coarse grid of each on half the seeds, "
                                 "then the full fit of the front-runners only (those within 10 "
-                                "of the best BIC, at least two); --no-screen fits every one "
-                                "in full."),
+                                "of the best BIC, at least two). Off by default (every one "
+                                "fitted in full) until the confusion benchmark shows it never "
+                                "drops the hidden effect."),
     reuse_settle: bool = typer.Option(False, "--reuse-settle/--settle-each", help="A flag: "
-                                      "the search releases every model from the baseline's "
-                                      "settled state (settle once per case and seed, effects "
-                                      "acting from the gate's opening), then evaluates each "
-                                      "fitted candidate by the full path (settled with its "
-                                      "effect) for the verdict."),
+                                      "models whose added effects leave a settled bed as it "
+                                      "is (air drag) are released from the baseline's settled "
+                                      "state (settle once per case and seed) instead of "
+                                      "settling their own; each fitted candidate is evaluated "
+                                      "by the full path for the verdict."),
     *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""

@@ -16,7 +16,8 @@ something outside the library is missing). A candidate that is a value rather th
 "nothing is missing, a value is off"; one that is a solver artefact (local_damping, offered
 only when asked for) as "matched only numerically".
 
-Screening (more than SCREEN_KEEP candidates): first every candidate's coarse grid on half the
+Screening (`screen=True`, more than SCREEN_KEEP candidates; off by default until the confusion
+benchmark shows it never drops the hidden effect): first every candidate's coarse grid on half the
 seeds (Evaluator.screening; at least 2 seeds per case), then the full search only for the
 front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate within
 SCREEN_DBIC of the best. A candidate that far behind on its own grid would need its
@@ -221,7 +222,7 @@ LIMITS = ("auto", "all", "none")   # auto: after nothing_missing; all: after exp
 def diagnose(evaluate: Callable, candidates: list[str],
              progress: Callable[[str], None] | None = None,
              partial: dict | None = None, limits: str = "auto",
-             screen: bool = True) -> dict:
+             screen: bool = False) -> dict:
     """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready).
 
     `partial`, if given, is filled as the work goes (the baseline, each candidate's search

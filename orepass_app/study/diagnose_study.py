@@ -29,7 +29,7 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                    candidates: list[str] | None, settings: RunSettings, *,
                    seeds: int | None = None, out_dir: Path | None = None,
                    watch: Watcher = Watcher(), limits: str = "auto",
-                   screen: bool = True, reuse_settle: bool = False) -> dict:
+                   screen: bool = False, reuse_settle: bool = False) -> dict:
     """`candidates` None: every physics and value effect (effects.default_candidates).
     `limits`: when to scan for what the data could miss (diagnose.LIMITS); `screen`: a
     first look at every candidate before the full fit of the front-runners; `reuse_settle`:
