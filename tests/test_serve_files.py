@@ -113,7 +113,9 @@ def test_compare_serves_its_recording_until_ctrl_c(tmp_path):
         assert _wait_listening(web) == {"127.0.0.1"}
         assert "<html" in _page(web).lower()
         proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=30)
+        # 0.8 s on 2 idle cores (rerun-sdk 0.46.1); over 30 s once at load 6 (two benchmarks
+        # beside the test suite): the bound says "exits", not how fast a loaded machine is
+        proc.wait(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
