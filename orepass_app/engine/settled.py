@@ -1,11 +1,11 @@
 """Settle once, release many times: a settled, trimmed pass kept as plain arrays, and runs
-released from it with other effects or material values (the fast path of a diagnosis).
+released from it with effects added (`diagnose --reuse-settle`).
 
 Why plain arrays and not a copy of the pymunk space: a space copy pickles every cached
 contact and is quadratic in pymunk 7 (minutes at 16,000 grains), and a state rebuilt from
 numbers is the same whatever process or order made it. What the rebuilt World lacks is the
-contact solver's warm start (last step's impulses): the settled bed re-seats within a few
-steps after release.
+contact solver's warm start (the last step's impulses), so a released run is not the settled
+run continued: it is a run of its own, with a cache key of its own.
 
 The rule for effects that act while settling: a model is released from the baseline's settle
 only where every effect it adds leaves a settled bed as it is (`Effect.acts_while_settling`
@@ -14,10 +14,10 @@ as always (`reusable`). Released, an effect acts from the gate's opening. Why no
 everything: with cohesion (0.15 N/m) hidden in data made by the full path, cohesion released
 from a plain settle scored 1.19 and 1.69 at the grid points around the hidden value (0.1,
 0.3 N/m) and 1.01 at best, against 0.80-0.85 for the best points of grain shape, air drag and
-wall friction: over 30 BIC behind on 168 values, so a screening steered by it would drop the
+wall friction: over 30 BIC behind on about 168 values, so a screening steered by it would drop the
 true effect (benchmarks/results/confusion_reuse_cohesion_screening.txt). Cohesion shapes the
-bed the flow starts from.
-diagnose evaluates each fitted candidate by the full path in any case.
+bed the flow starts from. diagnose evaluates each fitted candidate by the full path in any
+case.
 """
 
 from __future__ import annotations

@@ -41,8 +41,8 @@ class Evaluator:
     scatter: object = None          # scatter.Scatter of the one-seed cases, once measured
     _piloted: bool = False
     _parent: "Evaluator | None" = None   # a screening view counts its runs there too
-    # release every model with effects from the baseline's settled state (settled.py): the
-    # fast path a diagnosis steers by; `full_path()` is the same evaluator without it
+    # release the models whose added effects leave a settled bed as it is from the
+    # baseline's settled state (settled.reusable); `full_path()` is this evaluator without it
     reuse_settle: bool = False
 
     def __call__(self, effects: Sequence[EffectSpec] = (),
