@@ -103,7 +103,10 @@ def test_compare_serves_its_recording_until_ctrl_c(tmp_path):
                              str(out), "--workers", "1", "--serve", "--web-port", str(web),
                              "--grpc-port", str(grpc)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, OREPASS_CACHE_DIR=str(tmp_path / "c1")))
+                            env=dict(os.environ, OREPASS_CACHE_DIR=str(tmp_path / "c1")),
+                            # a test runner started as a shell's background job ignores
+                            # SIGINT, and so would the child: Ctrl-C back to its default
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line, deadline = "", time.monotonic() + 240
         while "serving" not in line and time.monotonic() < deadline and proc.poll() is None:
@@ -113,9 +116,7 @@ def test_compare_serves_its_recording_until_ctrl_c(tmp_path):
         assert _wait_listening(web) == {"127.0.0.1"}
         assert "<html" in _page(web).lower()
         proc.send_signal(signal.SIGINT)
-        # 0.8 s on 2 idle cores (rerun-sdk 0.46.1); over 30 s once at load 6 (two benchmarks
-        # beside the test suite): the bound says "exits", not how fast a loaded machine is
-        proc.wait(timeout=120)
+        proc.wait(timeout=30)
     finally:
         if proc.poll() is None:
             proc.kill()

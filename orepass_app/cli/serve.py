@@ -10,6 +10,8 @@ are checked before the runs start, so a busy port costs no minutes of work.
 from __future__ import annotations
 
 import inspect
+import os
+import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,8 +77,11 @@ class ServeRequest:
         with exit_codes():
             proc, url = serve_recording_files(existing, self.bind, self.web_port,
                                               self.grpc_port)
-        typer.echo(f"serving {len(existing)} recording(s) at {url} ; press Ctrl-C to stop",
-                   err=True)
+        # started with SIGINT ignored (a shell's background job), Ctrl-C cannot stop us: say
+        # what can, rather than promise a Ctrl-C that does nothing
+        stop_how = ("press Ctrl-C to stop" if signal.getsignal(signal.SIGINT) is not
+                    signal.SIG_IGN else f"Ctrl-C is ignored here; stop with kill {os.getpid()}")
+        typer.echo(f"serving {len(existing)} recording(s) at {url} ; {stop_how}", err=True)
         try:
             while proc.poll() is None:
                 time.sleep(0.5)
