@@ -10,6 +10,7 @@ import pymunk
 import pytest
 
 from orepass_app.effects import available
+from orepass_app.effects.base import contact_sum
 from orepass_app.engine.simulation import Simulation
 from orepass_app.engine.scenario import load_scenario
 from orepass_app.shipped import resolve_scenario
@@ -96,3 +97,28 @@ def test_an_effect_that_acts_every_few_steps_reads_nothing_in_between(released, 
         assert len(reads) == due == 4
     finally:
         world.effects.remove(effect)
+
+
+
+@pytest.mark.parametrize("columns", [0, 2])
+def test_contact_sums_equal_to_the_bit_bincount_on_a_then_add_at_on_b(released, columns):
+    """Rolling resistance and cohesion add each contact's moment or force to a and its opposite
+    to b with one bincount over both sides. That gives, to the bit, what bincount on a
+    followed by np.add.at on b gave (the order every figure made with effects was computed
+    in): checked on the contacts of a packed pass, with values spread over decades."""
+    world = released.world
+    c = world.read_contacts(touching=True)
+    pp = c.b >= 0
+    pairs = c.a * (len(world.radius) + len(world.wall_names)) + c.b
+    assert len(np.unique(pairs)) == len(pairs) and pp.sum() > 100   # one arbiter per pair
+    rng = np.random.default_rng(7)
+    shape = (len(c.a),) + ((columns,) if columns else ())
+    values = rng.normal(size=shape) * 10.0 ** rng.uniform(-6, 2, size=shape)
+    n = len(world.radius)
+    if columns:
+        want = np.stack([np.bincount(c.a, values[:, k], n) for k in range(columns)], axis=1)
+    else:
+        want = np.bincount(c.a, values, n)
+    np.add.at(want, c.b[pp], -values[pp])
+    got = contact_sum(values, c, n)
+    assert got.shape == want.shape and np.array_equal(got, want)

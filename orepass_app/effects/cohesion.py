@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from .base import Effect, Param, register
+from .base import Effect, Param, contact_sum, register
 
 
 def pull_off_force(gamma: float, r_a, r_b=None):
@@ -53,9 +53,4 @@ class Cohesion(Effect):
                      pull_off_force(gamma, world.radius[a]))
         # contacts.normal points from a towards b (or the wall): pull a that way, b back
         fv = f[:, None] * contacts.normal
-        n = len(world.radius)
-        # bincount first (the same sums in the same order as np.add.at, 5x faster), then the
-        # b side added on top in contact order
-        force = np.stack([np.bincount(a, fv[:, 0], n), np.bincount(a, fv[:, 1], n)], axis=1)
-        np.add.at(force, b[pp], -fv[pp])
-        world.add_force(force)
+        world.add_force(contact_sum(fv, contacts, len(world.radius)))

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Effect, Param, register
+from .base import Effect, Param, contact_sum, register
 
 
 @register
@@ -52,6 +52,4 @@ class RollingResistance(Effect):
         share = np.maximum(count[a], np.where(pp, count[bi], 1))
         stop = i_eff * np.abs(w_rel) / (dt * share)
         m = -np.sign(w_rel) * np.minimum(mu_r * r_eff * fn, stop)
-        torque = np.bincount(a, m, n)        # as np.add.at(zeros, a, m), 5x faster
-        np.add.at(torque, bi[pp], -m[pp])
-        world.add_torque(torque)
+        world.add_torque(contact_sum(m, contacts, n))

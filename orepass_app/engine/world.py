@@ -286,20 +286,22 @@ class World:
         pb.get_space_arbiters(self.space, _ARB_FIELDS, buf)
         ints = np.frombuffer(buf.int_buf(), dtype=np.uintp).reshape(-1, 3)
         f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)
-        live = ints[:, 2] > 0
+        codes = self._codes(ints[:, :2].astype(np.uint64))     # both bodies in one lookup
+        ca, cb = codes[:, 0], codes[:, 1]
+        # a body added to the space by hand (unknown) is left out like a pair not touching
+        live = (ints[:, 2] > 0) & (ca != _BodyCodes.UNKNOWN) & (cb != _BodyCodes.UNKNOWN)
         if not touching:
             live &= (f[:, 0] != 0) | (f[:, 1] != 0)
-        ints, f = ints[live], f[live]
-        ca = self._codes(ints[:, 0].astype(np.uint64))
-        cb = self._codes(ints[:, 1].astype(np.uint64))
-        known = (ca != _BodyCodes.UNKNOWN) & (cb != _BodyCodes.UNKNOWN)
-        if not known.all():                     # a body added to the space by hand
-            ca, cb, f = ca[known], cb[known], f[known]
         swap = ca < 0                           # put the particle first
         a = np.where(swap, cb, ca)
         b = np.where(swap, ca, cb)
-        # one int64 key orders like np.lexsort((b, a)) (a >= 0, b >= -walls), 8x faster
-        order = np.argsort(a * self._pair_base + (b + self._n_walls), kind="stable")
+        # one int64 key orders like np.lexsort((b, a)) (a >= 0, b >= -walls), 8x faster; the
+        # pairs left out sort last and are cut off, so one sort does the filter too. Every
+        # kept key is unique (one shape per body: one arbiter per pair), so any sort gives the
+        # stable order
+        key = a * self._pair_base + (b + self._n_walls)
+        key[~live] = np.iinfo(np.int64).max
+        order = np.argsort(key)[:np.count_nonzero(live)]
         f = f[order]
         sign = np.where(swap[order], -1.0, 1.0)[:, None]
         return Contacts(a=a[order], b=b[order], impulse=f[:, 0:2] * sign,
