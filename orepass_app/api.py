@@ -171,7 +171,7 @@ def diagnose(study: str | Path | Study, measurements=None, candidates: list[str]
              *, seeds: int | None = None, out_dir: str | Path | None = None,
              watch: Watcher | None = None, settings: RunSettings | None = None,
              limits: str = "auto", screen: bool = False, reuse_settle: bool = False,
-             **runner) -> Diagnosis:
+             new_cases: bool = False, **runner) -> Diagnosis:
     """Which effect is missing: each candidate (default: every physics and value effect)
     fitted within its bounds, ranked by BIC, and a verdict. `limits`: "auto" scans every
     candidate after a nothing_missing verdict for the largest value the data could miss,
@@ -180,14 +180,16 @@ def diagnose(study: str | Path | Study, measurements=None, candidates: list[str]
     (default False, every candidate in full, until the confusion benchmark has checked it).
     `reuse_settle`: models whose added effects leave a settled bed as it is (air drag) are
     released from the baseline's settled state instead of settling their own; each fitted
-    candidate is evaluated again by the full path for the verdict."""
+    candidate is evaluated again by the full path for the verdict. `new_cases`: where the
+    two best are close, also run both on the study's cases at other openings (x0.75, x1.5)
+    and rank what those new cases would show."""
     from .study.diagnose_study import diagnose_study
 
     return Diagnosis(diagnose_study(study, measurements, candidates,
                                     _settings(settings, runner), seeds=seeds,
                                     out_dir=_folder(out_dir), watch=watch or Watcher(),
                                     limits=limits, screen=screen,
-                                    reuse_settle=reuse_settle))
+                                    reuse_settle=reuse_settle, new_cases=new_cases))
 
 
 @dataclass(repr=False)

@@ -82,11 +82,14 @@ def limit_rows(result: dict) -> list[dict]:
 
 def next_measurement_rows(result: dict) -> list[dict]:
     """diagnose's next measurements: the quantities that would best separate the two
-    front-runners, best first (model_a is the first named in `between`); []: none ranked."""
+    front-runners, best first (model_a is the first named in `between`), then those of the
+    new cases at other openings (`new_case` True, ranked among themselves); []: none ranked."""
     found = result.get("next_measurement") or {}
     a, b = (found.get("between") or [None, None])[:2]
-    return [dict(rank=i + 1, model_a_effect=a, model_b_effect=b, **row)
-            for i, row in enumerate(found.get("rows", []))]
+    new = (found.get("new_cases") or {}).get("rows", [])
+    return [dict(rank=i + 1, model_a_effect=a, model_b_effect=b, new_case=is_new, **row)
+            for rows, is_new in ((found.get("rows", []), False), (new, True))
+            for i, row in enumerate(rows)]
 
 
 def sweep_rows(data: dict) -> list[dict]:

@@ -47,7 +47,8 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--fail-on-disagreement": ["flag", "code 3"], "--csv": ["path", "CSV"],
                 "--limits": ["auto", "all", "none"],
                 "--screen": ["flag", "half the seeds", "Off by default"],
-                "--reuse-settle": ["flag", "settled", "full path"]}
+                "--reuse-settle": ["flag", "settled", "full path"],
+                "--new-cases": ["flag", "opening", "new runs"]}
 
 
 def _flat(text: str) -> str:

@@ -96,6 +96,11 @@ def diagnose_cmd(
                                       "state (settle once per case and seed) instead of "
                                       "settling their own; each fitted candidate is evaluated "
                                       "by the full path for the verdict."),
+    new_cases: bool = typer.Option(False, "--new-cases/--no-new-cases", help="A flag: where "
+                                   "the two best candidates are close, also run both on the "
+                                   "study's cases at 0.75 and 1.5 times their opening (a "
+                                   "pass's width, a silo's orifice) and rank what those new "
+                                   "cases would show (2 models x cases x 2 x seeds new runs)."),
     *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""
@@ -110,7 +115,7 @@ def diagnose_cmd(
         dia = api.diagnose(study, measurements, comma_list(candidates) if candidates else None,
                            settings=settings, seeds=seeds, out_dir=out_dir,
                            watch=ConsoleWatcher(on_ready=render), limits=limits,
-                           screen=screen, reuse_settle=reuse_settle)
+                           screen=screen, reuse_settle=reuse_settle, new_cases=new_cases)
     if out_dir is not None:
         extra = [f"{stem}.csv/.parquet" for stem in ("diagnose_limits", "diagnose_next")
                  if (out_dir / f"{stem}.csv").exists()]

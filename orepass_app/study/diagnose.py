@@ -222,7 +222,7 @@ LIMITS = ("auto", "all", "none")   # auto: after nothing_missing; all: after exp
 def diagnose(evaluate: Callable, candidates: list[str],
              progress: Callable[[str], None] | None = None,
              partial: dict | None = None, limits: str = "auto",
-             screen: bool = False) -> dict:
+             screen: bool = False, new_cases: bool = False) -> dict:
     """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready).
 
     `partial`, if given, is filled as the work goes (the baseline, each candidate's search
@@ -230,7 +230,9 @@ def diagnose(evaluate: Callable, candidates: list[str],
     can still show what it has. An `evaluate` with a `many` method (the Evaluator) gets each
     round of every candidate's search as one batch. `limits` (LIMITS): when to scan the
     candidates for the largest value these data could miss (limits.py). `screen`: a first
-    look at every candidate before the full search of the front-runners (module doc)."""
+    look at every candidate before the full search of the front-runners (module doc).
+    `new_cases`: where the next measurement is ranked, also run the two best on the study's
+    cases at other openings (new_cases.py)."""
     partial = {} if partial is None else partial
     base = evaluate(())
     n = len(base.rows)
@@ -275,7 +277,7 @@ def diagnose(evaluate: Callable, candidates: list[str],
         result["verdict"]["text"] += screening_sentence(screening)
     _add_limits(result, limits, confirm, base, candidates, band[1], out, finals, names,
                 progress)
-    _add_next_measurement(result, evaluate, out)
+    _add_next_measurement(result, evaluate, out, new_cases)
     return result
 
 
@@ -344,11 +346,14 @@ def screening_sentence(record: dict) -> str:
             + ", ".join(f"{c['effect']} (+{c['dbic']:.1f})" for c in dropped) + ".")
 
 
-def _add_next_measurement(result: dict, evaluate, ranked: list[Candidate]) -> None:
+def _add_next_measurement(result: dict, evaluate, ranked: list[Candidate],
+                          new_cases: bool = False) -> None:
     """result["next_measurement"] and a sentence, when the two best candidates are close
     (dBIC under next_measurement.CLOSE_DBIC) or nothing explains the data: the quantities
-    that would separate them best, from the runs at each one's fit (next_measurement.py).
+    that would separate them best, from the runs at each one's fit (next_measurement.py);
+    with `new_cases`, also those of new cases at other openings (new_cases.py, new runs).
     Needs an evaluator that can hand back runs (the Evaluator)."""
+    from . import new_cases as nc
     from . import next_measurement as nm
 
     v = result["verdict"]
@@ -357,11 +362,16 @@ def _add_next_measurement(result: dict, evaluate, ranked: list[Candidate]) -> No
     a, b = ranked[0], ranked[1]
     if v["status"] != "unexplained" and b.bic - a.bic >= nm.CLOSE_DBIC:
         return
-    runs = [evaluate.ensembles((EffectSpec.of(c.effect, c.params),)) for c in (a, b)]
+    models = [(EffectSpec.of(c.effect, c.params),) for c in (a, b)]
+    runs = [evaluate.ensembles(m) for m in models]
     found = nm.rank(evaluate.study, evaluate.measurements, (a.effect, b.effect), *runs)
     found["dbic"] = b.bic - a.bic
     result["next_measurement"] = found
     v["text"] += nm.sentence(found)
+    proposed = nc.propose(evaluate, (a.effect, b.effect), models) if new_cases else None
+    if proposed:
+        found["new_cases"] = proposed
+        v["text"] += nc.sentence(proposed, found)
 
 
 def _add_limits(result: dict, when: str, many: Callable, base: Comparison,

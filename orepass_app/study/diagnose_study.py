@@ -22,6 +22,7 @@ from ..tables import diagnosis_rows, limit_rows, next_measurement_rows, write_ta
 from .diagnose import GRID_POINTS, LIMITS, SCREEN_KEEP, diagnose, planned_evaluations
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
+from .new_cases import planned_runs as new_cases_runs
 from .watch import Interrupted, Watcher
 
 
@@ -29,12 +30,14 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                    candidates: list[str] | None, settings: RunSettings, *,
                    seeds: int | None = None, out_dir: Path | None = None,
                    watch: Watcher = Watcher(), limits: str = "auto",
-                   screen: bool = False, reuse_settle: bool = False) -> dict:
+                   screen: bool = False, reuse_settle: bool = False,
+                   new_cases: bool = False) -> dict:
     """`candidates` None: every physics and value effect (effects.default_candidates).
     `limits`: when to scan for what the data could miss (diagnose.LIMITS); `screen`: a
     first look at every candidate before the full fit of the front-runners; `reuse_settle`:
     the search releases every model from the baseline's settled state (engine/settled.py),
-    each fitted candidate is then evaluated by the full path."""
+    each fitted candidate is then evaluated by the full path; `new_cases`: the two best also
+    run on the cases at other openings when the next measurement is ranked (new_cases.py)."""
     study, meas = load_study_and_measurements(study_ref, measurements)
     names = default_candidates() if candidates is None else candidates
     if limits not in LIMITS:
@@ -57,6 +60,9 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
         planned += sum(len(get_effect(n).params) for n in names) * GRID_POINTS
     if limits == "all":                                         # the scans beside the best
         planned += sum(len(get_effect(n).params) for n in names) * GRID_POINTS
+    planned_runs = planned * evaluate.runs_per_model()
+    if new_cases:                                               # both models, new openings
+        planned_runs += new_cases_runs(study, seeds)
     steps = [0]
 
     def progress(text: str) -> None:
@@ -65,10 +71,10 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
 
     partial: dict = {}
     try:
-        with watch.runs(planned * evaluate.runs_per_model(), "diagnose, at most") as track:
+        with watch.runs(planned_runs, "diagnose, at most") as track:
             evaluate.on_batch_run = track.on_run
             result = diagnose(evaluate, names, progress=progress, partial=partial,
-                              limits=limits, screen=screen)
+                              limits=limits, screen=screen, new_cases=new_cases)
     except KeyboardInterrupt:
         path = None if out_dir is None else out_dir / "diagnose.partial.json"
         if path is not None:

@@ -102,11 +102,17 @@ class Evaluator:
         return dataclasses.replace(self, seeds=seeds, cache={}, runs=0, scatter=None,
                                    _piloted=True, _parent=self)
 
-    def ensembles(self, effects: Sequence[EffectSpec] = ()) -> dict[str, list]:
+    def ensembles(self, effects: Sequence[EffectSpec] = (), on=None) -> dict[str, list]:
         """The runs of one model, per case: through the run cache, so a model evaluated before
-        costs nothing (without the cache they run again)."""
-        study = self._study(*self._key(effects, None))
-        return run_studies([study], self.settings, seeds=self.seeds, failures=self.failures)[0]
+        costs nothing (without the cache they run again). `on`: other cases to run the same
+        model on (a Study: new_cases.py's variants), counted as this evaluator's runs."""
+        base = self if on is None else dataclasses.replace(self, study=on)
+        study = base._study(*self._key(effects, None))
+        runs = run_studies([study], self.settings, seeds=self.seeds, failures=self.failures,
+                           on_run=self.on_batch_run if on is not None else None)[0]
+        if on is not None:
+            self._count(sum(len(v) for v in runs.values()))
+        return runs
 
     def runs_per_model(self) -> int:
         """Runs one new model costs: every case over its seeds."""

@@ -13,7 +13,9 @@ with se the models' standard errors over their seeds and sigma the measurement's
 taken from the user's file (the median relative sigma of that quantity there, else of every
 row; SIGMA_FLOOR at least). A separation of 3 or more would tell the two apart in one
 measurement; values the file already holds are flagged, since measuring them again helps only
-through more trials.
+through more trials. A value that only one of a model's several runs gives (the others arched
+or left the probe empty) is not ranked: its standard error would read 0, and one run's value
+would look certain.
 """
 
 from __future__ import annotations
@@ -74,6 +76,8 @@ def rank(study, measurements, names: tuple[str, str], runs_a: dict, runs_b: dict
         b = ensemble_value(runs_b[case], quantity, probe, time)
         if a.mean is None or b.mean is None:
             continue
+        if min(a.valid, b.valid) < 2 <= min(a.total, b.total):
+            continue        # one run holds it (the others arched): no spread to judge it by
         unit = QUANTITIES[quantity].unit
         sigma = _noise(measurements, quantity, unit, 0.5 * (a.mean + b.mean))
         se = [x for x in (a.se, b.se) if math.isfinite(x)]
