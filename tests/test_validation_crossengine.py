@@ -112,3 +112,57 @@ def test_no_lammps_is_a_note_not_a_check(monkeypatch, tmp_path):
     assert crossengine.run(Context(quick=True, out_dir=tmp_path, progress=notes.append)) == []
     assert crossengine.SKIP_REASON == "LAMMPS not available: test: not installed"
     assert any("LAMMPS not available" in n for n in notes)
+
+
+# -- LAMMPS's own rolling and cohesion laws (hidden-effect data from another engine) -----------
+
+def _rebound(eta: float, e_target: float, speed: float) -> float:
+    """Restitution of a head-on Hertz impact with viscoelastic damping, integrated
+    independently of lammps_engine (semi-implicit Euler, 20,000 steps per contact time)."""
+    radius, rho, youngs, nu = 3.5e-3, 2630.0, 1e7, 0.3
+    r_eff, e_eff = radius / 2, youngs / (2 * (1 - nu ** 2))
+    m_eff = rho * 4 / 3 * math.pi * radius ** 3 / 2
+    k = 4 / 3 * e_eff * math.sqrt(r_eff) / m_eff
+    t_c = 2.87 * (m_eff ** 2 / (r_eff * (4 / 3 * e_eff) ** 2 * speed)) ** 0.2
+    d, v, dt = 0.0, speed, t_c / 20000
+    while True:
+        v += (-k * d ** 1.5 - eta * math.sqrt(r_eff * d) * v) * dt
+        d += v * dt
+        if d <= 0:
+            return -v / speed
+
+
+@pytest.mark.parametrize("e", [0.3, 0.7])
+def test_viscoelastic_damping_gives_the_restitution_at_the_reference_speed(e):
+    eta = le.viscoelastic_prefactor(e, 3.5e-3, 2630.0, 1e7, 0.3)
+    assert _rebound(eta, e, le.DAMPING_REF_SPEED) == pytest.approx(e, abs=0.01)
+    # Brilliantov's law: the same damping dissipates more of a faster impact
+    assert _rebound(eta, e, 3.0) < e - 0.02
+    assert le.viscoelastic_prefactor(1.0, 3.5e-3, 2630.0, 1e7, 0.3) < 1e-6 * eta
+
+
+def test_lammps_contact_args_name_its_laws_and_refuse_what_lammps_refuses(small):
+    plain = le._contact_args(le.LammpsSettings(), 0.3, 0.7, small)
+    assert plain.startswith("hertz/material 1e+07 0.3 0.3 damping coeff_restitution")
+    both = le._contact_args(le.LammpsSettings(damping="viscoelastic", surface_energy=0.2,
+                                              rolling_mu=0.3), 0.3, 0.7, small)
+    assert both.startswith("jkr 1e+07 ") and " 0.3 0.2 damping viscoelastic" in both
+    assert both.endswith("rolling sds 1000 0.5 0.3")
+    with pytest.raises(ValueError, match="viscoelastic"):
+        le._contact_args(le.LammpsSettings(surface_energy=0.2), 0.3, 0.7, small)
+
+
+def test_lammps_jkr_cohesion_slows_the_pass_and_each_run_says_its_laws(lammps_ok, small):
+    """The same 200 disks, seed and damping law: JKR's pull (0.2 J/m2, pull-off 3 pi gamma
+    R_eff = 3.3 mN between two 7 mm disks, 0.7 of one's weight) holds the flow back (on
+    the 450-disk pass: 11% less discharge rate at this seed)."""
+    laws = [le.LammpsSettings(damping="viscoelastic"),
+            le.LammpsSettings(damping="viscoelastic", surface_energy=0.2)]
+    plain, jkr = le.run_lammps_jobs([le.LammpsJob(small, 3, settings=s) for s in laws],
+                                    workers=2)
+    assert plain.contact_model["normal"] == "hertz/material"
+    assert jkr.contact_model["normal"] == "jkr"
+    assert jkr.contact_model["surface_energy_J_m2"] == 0.2
+    assert jkr.contact_model["damping"] == "viscoelastic"
+    assert jkr.discharged_mass < plain.discharged_mass
+    assert set(plain.probe_detail) == set(plain.probes)

@@ -71,12 +71,62 @@ class LammpsSettings:
     dt_fraction: float = 0.15         # time step as a fraction of the smallest disk's t_R
     skin_fraction: float = 0.25       # neighbour skin, in smallest diameters
     tangential_damping: float = 1.0   # x_gamma_t of `tangential mindlin NULL x mu`
+    # LAMMPS's own laws for what orepass's rolling_resistance and cohesion stand in for, to
+    # make hidden-effect data with another engine (benchmarks/lammps_hidden.py); 0 = off.
+    # `rolling sds`: a spring-dashpot-slider on the rolling displacement whose moment is
+    # capped at mu_roll R_eff F_n (orepass: mu_r R_eff F_n, applied at once, no spring).
+    rolling_mu: float = 0.0
+    rolling_stiffness: float = 1000.0  # k_roll, N/m
+    rolling_damping: float = 0.5      # gamma_roll, N s/m
+    # the `jkr` normal law (Johnson-Kendall-Roberts): surface energy gamma in J/m2, pull-off
+    # force 3 pi gamma R_eff, acting beyond contact until the pull-off distance (orepass's
+    # capillary cohesion: 4 pi gamma R_eff while touching, no range)
+    surface_energy: float = 0.0
+    # the normal damping law: coeff_restitution (restitution exact at every speed; LAMMPS
+    # allows it with Hertz only) or viscoelastic (Brilliantov; the one jkr takes too), whose
+    # prefactor is set so that two grains of the mean size meeting head-on at
+    # DAMPING_REF_SPEED rebound with the scenario's restitution (viscoelastic_prefactor)
+    damping: str = "coeff_restitution"
 
 
 def rayleigh_time(radius: float, density: float, youngs: float, poisson: float) -> float:
     """Rayleigh wave time of a sphere, the usual stability limit of Hertzian DEM, s."""
     shear = youngs / (2.0 * (1.0 + poisson))
     return math.pi * radius * math.sqrt(density / shear) / (0.1631 * poisson + 0.8766)
+
+
+DAMPING_REF_SPEED = 1.0     # m/s: a grain's impact speed in a flowing pass
+
+
+def viscoelastic_prefactor(e: float, radius: float, density: float, youngs: float,
+                           poisson: float, speed: float = DAMPING_REF_SPEED) -> float:
+    """eta_n0 (1/(m s)) of LAMMPS's `damping viscoelastic` that gives restitution `e` to a
+    head-on impact of two equal spheres at `speed`: the contact integrated in 1D
+    (m* d'' = -4/3 E* R*^0.5 d^1.5 - eta_n0 sqrt(R* d) m* d') and eta_n0 found by bisection
+    (e falls as eta_n0 grows)."""
+    r_eff, e_eff = radius / 2, youngs / (2 * (1 - poisson ** 2))
+    m_eff = density * 4 / 3 * math.pi * radius ** 3 / 2
+    k = 4 / 3 * e_eff * math.sqrt(r_eff) / m_eff
+    t_c = 2.87 * (m_eff ** 2 / (r_eff * (4 / 3 * e_eff) ** 2 * speed)) ** 0.2  # Hertz time
+    dt = t_c / 4000
+
+    def rebound(eta: float) -> float:
+        d, v = 0.0, speed
+        for _ in range(40000):
+            a = -k * d ** 1.5 - eta * math.sqrt(r_eff * d) * v
+            v += a * dt
+            d += v * dt
+            if d <= 0.0:
+                return max(0.0, -v / speed)
+        return 0.0
+
+    lo, hi = 0.0, 1.0
+    while rebound(hi) > e:
+        hi *= 4
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if rebound(mid) > e else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 def time_step(scenario, settings: LammpsSettings) -> float:
@@ -176,6 +226,7 @@ class LammpsResult:
     arched: bool
     flow_velocity: float | None      # m/s, mean of the probes' steady downward speeds
     probes: dict[str, float | None]  # probe id -> steady downward speed, m/s
+    probe_detail: dict[str, dict]    # probe id -> its steady window (as RunResult's)
     discharge_rate: float | None     # kg/s, least-squares slope after steady_after_s
     discharged_mass: float           # kg
     mass_at_release: float           # kg
@@ -235,9 +286,28 @@ def _wall_region(name: str, wall, slab: float, zlim: float) -> str:
             f"{hx - lx:.9g} 0 0 side out units box")
 
 
-def _contact_args(E: float, nu: float, e: float, mu: float, x_gamma_t: float) -> str:
-    return (f"hertz/material {E:g} {e:g} {nu:g} damping coeff_restitution "
-            f"tangential mindlin NULL {x_gamma_t:g} {mu:g}")
+def _contact_args(s: LammpsSettings, e: float, mu: float, scenario) -> str:
+    """A pair_coeff / wall/gran model: Hertz-Mindlin from the material, or JKR where a
+    surface energy is set, with rolling sds where a rolling coefficient is. Restitution `e`
+    is LAMMPS's own coefficient (coeff_restitution) or sets the viscoelastic prefactor."""
+    E, nu = s.youngs_modulus, s.poisson
+    if s.damping == "coeff_restitution":
+        if s.surface_energy > 0:
+            raise ValueError("LAMMPS takes no coeff_restitution damping with the jkr law: "
+                             "set LammpsSettings(damping='viscoelastic')")
+        eta = e
+    elif s.damping == "viscoelastic":
+        d_min, d_max = sizes_as_diameters(scenario.particles)
+        eta = viscoelastic_prefactor(e, (d_min + d_max) / 4, scenario.material.density, E, nu)
+    else:
+        raise ValueError(f"damping {s.damping!r}: coeff_restitution or viscoelastic")
+    normal = (f"jkr {E:g} {eta:.6g} {nu:g} {s.surface_energy:g}" if s.surface_energy > 0
+              else f"hertz/material {E:g} {eta:.6g} {nu:g}")
+    args = (f"{normal} damping {s.damping} "
+            f"tangential mindlin NULL {s.tangential_damping:g} {mu:g}")
+    if s.rolling_mu > 0:
+        args += f" rolling sds {s.rolling_stiffness:g} {s.rolling_damping:g} {s.rolling_mu:g}"
+    return args
 
 
 # -- the run ------------------------------------------------------------------------------------
@@ -279,7 +349,8 @@ class LammpsSimulation:
         self.lmp = new_lammps()
         self._build(fill)
         self.probes = ProbeSampler(probe_points(scenario, self.geom), mm(ob.probe_radius_mm),
-                                   SimpleNamespace(radius=self.radius))
+                                   SimpleNamespace(radius=self.radius,
+                                                   area=math.pi * self.radius ** 2))
         self.remove_below = mm(pr.remove_below_mm)
 
     @property
@@ -365,14 +436,12 @@ class LammpsSimulation:
         L = self.lmp
         if not self._walls:                          # first call: before any wall fix exists
             L.command("pair_style granular")
-        L.command("pair_coeff * * " + _contact_args(s.youngs_modulus, s.poisson, e_p, mu,
-                                                    s.tangential_damping))
+        L.command("pair_coeff * * " + _contact_args(s, e_p, mu, self.scenario))
         for name in wall_names:
             if name in self._walls:
                 L.command(f"unfix w_{name}")
             L.command(f"fix w_{name} all wall/gran/region granular "
-                      + _contact_args(s.youngs_modulus, s.poisson, e_w, mu_w,
-                                      s.tangential_damping)
+                      + _contact_args(s, e_w, mu_w, self.scenario)
                       + f" region r_{name}")
             self._walls[name] = True
         self._fresh = True
@@ -546,6 +615,7 @@ class LammpsSimulation:
             n_particles=self.n_release, arched=arched,
             flow_velocity=None if arched or not speeds else float(np.mean(speeds)),
             probes={str(k): v["speed"] for k, v in steady.items()},
+            probe_detail={str(k): v for k, v in steady.items()},
             discharge_rate=steady_rate(d.t, d.cum_mass, ob.steady_after_s),
             discharged_mass=d.mass, mass_at_release=self.mass_release,
             sim_time=self.time, flow_time=(self.time - self.t_release
@@ -559,8 +629,12 @@ class LammpsSimulation:
             settled_gate_overlap_mm=self.settled_overlap[0] * 1e3,
             settled_side_overlap_mm=self.settled_overlap[1] * 1e3,
             contact_model=dict(
-                normal="hertz/material", E_Pa=s.youngs_modulus, nu=s.poisson,
-                damping="coeff_restitution",
+                normal="jkr" if s.surface_energy > 0 else "hertz/material",
+                surface_energy_J_m2=s.surface_energy,
+                rolling=dict(model="sds", mu=s.rolling_mu, k_N_m=s.rolling_stiffness,
+                             gamma_N_s_m=s.rolling_damping) if s.rolling_mu > 0 else None,
+                E_Pa=s.youngs_modulus, nu=s.poisson,
+                damping=s.damping,
                 restitution=(sc.material.restitution_particle, sc.material.restitution_wall),
                 tangential="mindlin", friction=(sc.material.friction_particle,
                                                 sc.material.friction_wall),
