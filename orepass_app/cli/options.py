@@ -30,7 +30,8 @@ FlowTime = Annotated[Optional[float], typer.Option(
                         f"{FLOW_TIME_MAX_S:g} s); default: the scenario's "
                         f"procedure.flow_time_s.")]
 StudyArg = Annotated[str, typer.Argument(
-    metavar="STUDY", help="Study .toml file, or a shipped study name (lopes2019, quick).")]
+    metavar="STUDY", help="Study .toml file, or a shipped study name (lopes2019, quick, "
+                          "crossengine).")]
 MeasurementsFile = Annotated[Optional[Path], typer.Option(
     "--measurements", help="Measurement CSV (a path; default: the one the study names).")]
 Seeds = Annotated[Optional[int], typer.Option(
