@@ -118,9 +118,11 @@ class _Stop(Exception):
 def test_every_scenario_run_of_a_check_goes_through_the_validation_cache(check, tmp_path,
                                                                           monkeypatch):
     """So an interrupted `orepass validate` started again reuses its finished runs: each
-    check's runs reach run_jobs with the context's cache (stopped there, nothing is run)."""
+    check's runs reach run_jobs with the context's cache (stopped there, nothing is run), and
+    through the context, which shows their progress."""
     import importlib
 
+    from orepass_app.runs import executors
     from orepass_app.runs.cache import RunCache
 
     module = importlib.import_module(f"orepass_app.validation.{check}")
@@ -130,9 +132,45 @@ def test_every_scenario_run_of_a_check_goes_through_the_validation_cache(check, 
         seen.append(settings)
         raise _Stop
 
-    monkeypatch.setattr(module, "run_jobs", capture)
+    assert not hasattr(module, "run_jobs"), "a check's runs go through ctx.run_jobs"
+    monkeypatch.setattr(executors, "run_jobs", capture)
     cache = RunCache(tmp_path / "cache")
     ctx = Context(quick=True, out_dir=tmp_path, workers=1, cache=cache)
     with pytest.raises(_Stop):
         module.run(ctx)
     assert seen and all(s.cache is cache and s.processes == 1 for s in seen)
+
+
+def test_a_checks_runs_are_counted_as_they_finish_cached_ones_as_such(tmp_path):
+    """validate's progress: Context.run_jobs hands every finished run to the watcher's
+    RunTrack (what prints runs done of the total and the time left), once each, in a batch
+    of the jobs' size; the same jobs again come from the cache and say so."""
+    from contextlib import contextmanager
+
+    from orepass_app.engine.scenario import load_scenario
+    from orepass_app.runs.cache import RunCache
+    from orepass_app.runs.executors import Job
+    from orepass_app.shipped import resolve_scenario
+    from orepass_app.study.watch import RunTrack, Watcher
+
+    batches = []
+
+    class Recorder(Watcher):
+        @contextmanager
+        def runs(self, total, label="", cases=None):
+            seen = []
+            batches.append((label, total, seen))
+            yield RunTrack(on_run=lambda result, cached=False: seen.append(
+                (result.seed, cached)))
+
+    sc = load_scenario(resolve_scenario("test/tiny")).with_overrides(
+        particles={"count": 120}, procedure={"flow_time_s": 0.1, "settle_max_s": 0.4})
+    ctx = Context(quick=True, out_dir=tmp_path, workers=1, cache=RunCache(tmp_path / "c"),
+                  watch=Recorder())
+    jobs = [Job(sc, seed) for seed in (1, 2)]
+    first = ctx.run_jobs(jobs, "check")
+    again = ctx.run_jobs(jobs, "check")
+    assert [r.seed for r in first] == [r.seed for r in again] == [1, 2]
+    assert [(b[0], b[1]) for b in batches] == [("check", 2), ("check", 2)]
+    assert sorted(batches[0][2]) == [(1, False), (2, False)]
+    assert sorted(batches[1][2]) == [(1, True), (2, True)]

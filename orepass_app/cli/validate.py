@@ -10,6 +10,7 @@ import typer
 from ..errors import InputError
 from .base import app, exit_codes
 from .options import Workers, comma_list, out_option
+from .progress import ConsoleWatcher
 
 
 @app.command("validate")
@@ -42,7 +43,7 @@ def validate_cmd(
                                            f"{', '.join(CHECKS + OPTIONAL_CHECKS)}")
         ctx = Context(quick=quick, out_dir=out_dir, workers=workers or default_workers(),
                       progress=lambda text: typer.echo(text, err=True),
-                      cache=None if no_cache else RunCache())
+                      cache=None if no_cache else RunCache(), watch=ConsoleWatcher())
         results, paths = validate(ctx, names)
     n_fail = sum(not r.passed for r in results)
     typer.echo(f"{len(results) - n_fail} of {len(results)} checks pass, {n_fail} fail; report: "

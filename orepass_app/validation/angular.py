@@ -61,7 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.scenario import Scenario, load_scenario
-from ..runs.executors import FailedRun, Job, pool_map, run_jobs
+from ..runs.executors import FailedRun, Job, pool_map
 from ..shipped import SCENARIO_DIR
 from ..study.hangup import (DEFAULT_RATIOS, hangup_chart, plot_chart, point, run_hangup,
                             shaped)
@@ -282,7 +282,7 @@ def silo_checks(ctx: Context) -> list[CheckResult]:
                 keys.append((a, q))
     ctx.say(f"angular: silo clogging, {len(jobs)} runs (disks and a = {ANGULARITY:g}, "
             f"D/d {SILO_RATIOS[0.0]} and {SILO_RATIOS[ANGULARITY]}, {SILO_SEEDS} seeds)")
-    results = run_jobs(jobs, ctx.run_settings())
+    results = ctx.run_jobs(jobs, "angular: silo clogging")
     per: dict[float, list[dict]] = {}
     failed = {}
     for a in shapes:

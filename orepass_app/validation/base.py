@@ -51,12 +51,26 @@ class Context:
     progress: object = None         # callable(str) for progress lines, or None
     cache: object = None            # a runs.cache.RunCache: a validation run again reuses runs
     skipped: list = field(default_factory=list)   # (check, reason) of optional checks not run
+    watch: object = None            # a study.watch.Watcher that shows each batch's progress
 
     def run_settings(self):
         """The settings of the checks' scenario runs: this context's pool and cache."""
         from ..runs.settings import RunSettings
 
         return RunSettings(workers=self.workers, cache=self.cache)
+
+    def run_jobs(self, jobs, label: str) -> list:
+        """The jobs through this context's pool and cache, counted by the watcher as they
+        finish (runs done of the total, the time left, simulated seconds per wall second: a
+        bar on a terminal, plain lines in a log), as compare's and diagnose's runs are."""
+        from ..runs.executors import run_jobs
+        from ..study.watch import Watcher
+
+        cached: set[int] = set()
+        with (self.watch or Watcher()).runs(len(jobs), label) as track:
+            on_run = track.on_run
+            done = None if on_run is None else (lambda i, r: on_run(r, i in cached))
+            return run_jobs(jobs, self.run_settings(), on_done=done, cached=cached)
 
     def say(self, text: str) -> None:
         if self.progress:

@@ -64,7 +64,7 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.geometry import check_scenario_geometry, sizes_as_diameters
-from ..runs.executors import Job, run_jobs
+from ..runs.executors import Job
 from ..engine.scenario import Scenario, load_scenario, mm
 from ..shipped import SCENARIO_DIR
 from .base import CheckResult, Context
@@ -255,16 +255,16 @@ def _jobs(base: Scenario, ratios, seeds, height_seeds) -> tuple[list[Job], list[
     return jobs, keys
 
 
-def _bed_density(sc: Scenario, seed: int, jobs: list[Job], settings):
+def _bed_density(sc: Scenario, seed: int, jobs: list[Job], ctx: Context):
     """Run the ensemble and, alongside it in one more process, measure the settled bed."""
-    if settings.processes <= 1:
-        return measure_bed(sc, seed), run_jobs(jobs, settings)
+    if ctx.run_settings().processes <= 1:
+        return measure_bed(sc, seed), ctx.run_jobs(jobs, "beverloo")
     mpc = mp.get_context()
     queue = mpc.Queue()
     proc = mpc.Process(target=_bed_worker, args=(sc, seed, queue), daemon=True)
     proc.start()                     # before the pool, so that no thread exists at either fork
     try:
-        results = run_jobs(jobs, settings)
+        results = ctx.run_jobs(jobs, "beverloo")
         bed = queue.get(timeout=600)
     finally:
         proc.join(timeout=10)
@@ -284,7 +284,7 @@ def run(ctx: Context) -> list[CheckResult]:
     ctx.say(f"beverloo: {len(jobs)} silo runs ({len(ratios)} orifices x {len(seeds)} seeds + "
             f"fill heights) and one bed-density fill")
     bed, results = _bed_density(silo_case(base, HEIGHT_RATIO, FILL_WIDTHS), seeds[0], jobs,
-                                ctx.run_settings())
+                                ctx)
     rho = bed["rho_2d"]
     t0, t1 = base.observe.steady_after_s, base.procedure.flow_time_s
     m_grain = mean_grain_mass(base)

@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.geometry import check_scenario_geometry, sizes_as_diameters
-from ..runs.executors import Job, run_jobs
+from ..runs.executors import Job
 from ..engine.scenario import Scenario, load_scenario, mm
 from ..shipped import SCENARIO_DIR
 from .base import CheckResult, Context
@@ -221,7 +221,7 @@ def run(ctx: Context) -> list[CheckResult]:
             keys.append(("pass", ratio))
     ctx.say(f"clogging: {len(jobs)} runs ({len(ratios)} silo orifices x {len(seeds)} seeds, "
             f"{len(HAMBLEY_RATIOS)} pass sizes x {len(hseeds)} seeds)")
-    results = run_jobs(jobs, ctx.run_settings())
+    results = ctx.run_jobs(jobs, "clogging")
     groups: dict[tuple, list] = {}
     for key, r in zip(keys, results):
         groups.setdefault(key, []).append(r)

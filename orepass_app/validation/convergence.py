@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..runs.executors import Job, run_jobs
+from ..runs.executors import Job
 from ..engine.scenario import load_scenario
 from ..shipped import SCENARIO_DIR
 from .base import CheckResult, Context
@@ -56,7 +56,7 @@ def settled_wall_load(scenario, seed: int, settle_extra_s: float = 0.2, window: 
     return float(fy / (window * w.dt) / (w.mass[st.pid].sum() * scenario.solver.gravity))
 
 
-def measure(dt: float, iterations: int, seeds: int, settings) -> dict:
+def measure(dt: float, iterations: int, seeds: int, ctx) -> dict:
     """Silo rate (kg/s), pass flow velocity (m/s), narrow-pass arching probability and the
     static load balance of a settled column (wall + gate load / weight)."""
     silo, pass_, narrow = (s.with_overrides(solver={"dt_s": dt, "iterations": iterations})
@@ -65,7 +65,7 @@ def measure(dt: float, iterations: int, seeds: int, settings) -> dict:
     jobs = ([Job(silo, k) for k in range(1, n_silo + 1)]
             + [Job(pass_, k) for k in range(1, seeds + 1)]
             + [Job(narrow, k) for k in range(1, 2 * seeds + 1)])
-    res = run_jobs(jobs, settings)
+    res = ctx.run_jobs(jobs, f"convergence: dt {dt:g} s, {iterations} iterations")
     silo_r, pass_r = res[:n_silo], res[n_silo:n_silo + seeds]
     narrow_r = res[n_silo + seeds:]
     def mean(values):
@@ -114,7 +114,7 @@ def run(ctx: Context) -> list[CheckResult]:
     rows = []
     for dt, it in ladder:
         ctx.say(f"convergence: dt = {dt:g} s, {it} iterations")
-        rows.append(measure(dt, it, seeds, ctx.run_settings()))
+        rows.append(measure(dt, it, seeds, ctx))
     changes = [relative_change(rows[i], rows[i + 1]) for i in range(len(rows) - 1)]
     cheapest = next((i for i, c in enumerate(changes) if c < TOLERANCE), None)
     d_index = next(i for i, (dt, it) in enumerate(ladder) if (dt, it) == default)

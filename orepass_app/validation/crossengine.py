@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..engine.geometry import sizes_as_diameters
-from ..runs.executors import Job, run_jobs
+from ..runs.executors import Job
 from ..engine.scenario import load_scenario
 from ..shipped import SCENARIO_DIR
 from .base import CheckResult, Context
@@ -150,8 +150,8 @@ def run(ctx: Context) -> list[CheckResult]:
         # one case at a time, orepass then LAMMPS: both engines see about the same machine load
         load[name] = [_load()]
         ctx.say(f"crossengine: {name}: {len(seeds)} runs in each engine")
-        op = run_jobs([Job(sc, seed, flow_time=cap) for seed in seeds],
-                      ctx.run_settings())
+        op = ctx.run_jobs([Job(sc, seed, flow_time=cap) for seed in seeds],
+                          f"crossengine: {name}, orepass")
         lm = le.run_lammps_jobs([le.LammpsJob(sc, seed, flow_time=cap) for seed in seeds],
                                 workers=ctx.workers)
         load[name].append(_load())

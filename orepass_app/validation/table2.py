@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..runs.executors import Job, run_jobs
+from ..runs.executors import Job
 from ..engine.scenario import load_scenario
 from ..shipped import SCENARIO_DIR
 from .base import CheckResult, Context
@@ -36,7 +36,7 @@ def run(ctx: Context) -> list[CheckResult]:
                 jobs.append(Job(sc, seed, cap))
                 keys.append((variant, case))
     ctx.say(f"table 2: {len(jobs)} runs of the seed's pass")
-    results = run_jobs(jobs, ctx.run_settings())
+    results = ctx.run_jobs(jobs, "table2")
     by = {}
     for key, r in zip(keys, results):
         by.setdefault(key, []).append(r)
