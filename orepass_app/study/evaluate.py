@@ -106,8 +106,7 @@ class Evaluator:
         """The runs of one model, per case: through the run cache, so a model evaluated before
         costs nothing (without the cache they run again). `on`: other cases to run the same
         model on (a Study: new_cases.py's variants), counted as this evaluator's runs."""
-        base = self if on is None else dataclasses.replace(self, study=on)
-        study = base._study(*self._key(effects, None))
+        study = self._study(*self._key(effects, None), base=on)
         runs = run_studies([study], self.settings, seeds=self.seeds, failures=self.failures,
                            on_run=self.on_batch_run if on is not None else None)[0]
         if on is not None:
@@ -120,6 +119,8 @@ class Evaluator:
 
     _key = staticmethod(model_key)
 
-    def _study(self, key: tuple, mat: tuple):
-        study = self.study.with_effects(key) if key else self.study
+    def _study(self, key: tuple, mat: tuple, base=None):
+        """The model (effects `key`, material `mat`) on this study's cases, or on `base`'s."""
+        base = self.study if base is None else base
+        study = base.with_effects(key) if key else base
         return study.with_material(dict(mat)) if mat else study

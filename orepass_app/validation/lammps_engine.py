@@ -38,6 +38,7 @@ of two such disks is about 7e-4 s, resolved by ~18 steps.
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
 import multiprocessing
 import os
@@ -98,6 +99,7 @@ def rayleigh_time(radius: float, density: float, youngs: float, poisson: float) 
 DAMPING_REF_SPEED = 1.0     # m/s: a grain's impact speed in a flowing pass
 
 
+@functools.lru_cache(maxsize=None)      # a pure function, asked per wall at settle and release
 def viscoelastic_prefactor(e: float, radius: float, density: float, youngs: float,
                            poisson: float, speed: float = DAMPING_REF_SPEED) -> float:
     """eta_n0 (1/(m s)) of LAMMPS's `damping viscoelastic` that gives restitution `e` to a
