@@ -3,6 +3,12 @@
 `tests/data/regression/results_before_move.json` was written by `orepass run` at 77d869c (the
 flat layout, pymunk 7.4.0); a change that moves code must not move these numbers. A change that
 means to (new physics in a default, another pymunk) records them again and says why.
+
+The numbers are those of one kind of CPU: numpy picks its float64 loops (power, the
+trigonometric functions) by the CPU's vector units, their last bits differ, and chaotic runs
+carry that far. The same code that gave results_before_move.json on an Intel Xeon with
+AVX-512 gives results_before_move_avx2.json on an AMD EPYC without it (recorded at 91fea5f);
+the test takes the file for the CPU it runs on.
 """
 
 from __future__ import annotations
@@ -12,13 +18,16 @@ import math
 from pathlib import Path
 
 import pytest
+from numpy._core._multiarray_umath import __cpu_features__
 
 from orepass_app.engine.scenario import load_scenario
 from orepass_app.engine.simulation import run
 from orepass_app.shipped import resolve_scenario
 
 DATA = Path(__file__).resolve().parent / "data" / "regression"
-REFERENCE = json.loads((DATA / "results_before_move.json").read_text())["runs"]
+AVX512 = __cpu_features__.get("AVX512_SKX", False)
+REFERENCE = json.loads((DATA / ("results_before_move.json" if AVX512 else
+                                "results_before_move_avx2.json")).read_text())["runs"]
 REPO = Path(__file__).resolve().parent.parent
 
 

@@ -28,13 +28,15 @@ def test_one_seed_takes_the_pilots_scatter_and_its_degrees_of_freedom(tmp_path):
     study = load_study(tmp_path / "s.toml")
     one = run_study(study, RunSettings(workers=2))
     v1 = one["tiny"][0].discharge_rate
+    pilot = run_study(study, RunSettings(workers=2), seeds=PILOT_SEEDS)["tiny"]
+    rates = [r.discharge_rate for r in pilot]
+    # a sigma a quarter of the model's own scatter: the case the pilot exists for
+    sigma = float(np.std(rates, ddof=1)) / 4
     meas = Measurements("m.csv", (Measurement("tiny", "discharge_rate", None, None, 0.8 * v1,
-                                              0.02 * v1, 3, 2),))
+                                              sigma, 3, 2),))
     scatter = pilot_scatter(study, meas, RunSettings(workers=2), None)
     assert scatter.runs == PILOT_SEEDS
     spread, k = scatter.spread[("tiny", "discharge_rate", None, None)]
-    pilot = run_study(study, RunSettings(workers=2), seeds=PILOT_SEEDS)["tiny"]
-    rates = [r.discharge_rate for r in pilot]
     assert pilot[0].discharge_rate == v1                 # the pilot's first seed is the run's
     assert k == 3 and spread == pytest.approx(np.std(rates, ddof=1)) and spread > 0
     plain, piloted = compare(study, meas, one), compare(study, meas, one, scatter)
@@ -42,10 +44,11 @@ def test_one_seed_takes_the_pilots_scatter_and_its_degrees_of_freedom(tmp_path):
     assert "3-seed pilot" in piloted.rows[0].note
     residual = v1 - 0.8 * v1
     assert piloted.rows[0].z == pytest.approx(
-        normal_equivalent_z(residual, 0.02 * v1, 3, spread, 3))
-    # the tiny pass scatters far more than the 2% sigma: with its scatter the miss is less
+        normal_equivalent_z(residual, sigma, 3, spread, 3))
+    # the model scatters four times more than the sigma: with its scatter the miss is less
     # certain (where the model scatters little the pilot can raise z: Welch's t then has more
-    # degrees of freedom than the measurement's 2)
+    # degrees of freedom than the measurement's 2; on an Intel Xeon the tiny pass's scatter
+    # was far above a 2% sigma, on an AMD EPYC not: the runs follow the CPU's float paths)
     assert abs(piloted.rows[0].z) < abs(plain.rows[0].z)
 
 

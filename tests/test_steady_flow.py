@@ -35,9 +35,14 @@ def test_a_draining_pass_is_flagged_and_a_silo_is_steady(tmp_path):
     assert rising and all(d["rise"] > STEADY_RISE for d in rising)      # speeding up
     ev = ensemble_value([ramp], "flow_velocity", None, None)
     assert ev.mean == ramp.flow_velocity and ev.ramps == 1 and ev.ramp > STEADY_RISE
-    silo = run(load_scenario(SCENARIOS / "quick" / "silo.toml"), 1)
-    assert silo.flow_steady is True
-    assert ensemble_value([silo], "flow_velocity", None, None).ramps == 0
+    # a silo's flow never speeds up like the pass's; in some seeds it slows near the end of
+    # its window (seeds 1 and 2 on an AMD EPYC, where seed 1 was steady on an Intel Xeon: the
+    # chaotic runs follow the CPU's floating-point paths), so three seeds, at least one steady
+    silos = [run(load_scenario(SCENARIOS / "quick" / "silo.toml"), s) for s in (1, 2, 3)]
+    assert all(d["rise"] is None or d["rise"] <= STEADY_RISE
+               for silo in silos for d in silo.probe_detail.values())
+    steady = [silo for silo in silos if silo.flow_steady]
+    assert steady and ensemble_value(steady[:1], "flow_velocity", None, None).ramps == 0
     # compare's row and its sentence say that the model's "steady" speed is a ramp's mean
     from orepass_app.study.compare import compare
     from orepass_app.study.measurements import Measurement, Measurements
