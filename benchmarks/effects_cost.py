@@ -6,7 +6,7 @@ each effect, copies of that released state (`_common.simulation_copy`) get the e
 copies with and without it step the same number of flow steps, alternately (A B B A), timed
 around `World.step` (pymunk's step plus the effects' bulk numpy work and contact read).
 
-    .venv/bin/python benchmarks/effects_cost.py [--n 1000] [--steps 400] [--reps 2]
+    .venv/bin/python benchmarks/effects_cost.py [--n 1000] [--steps 400] [--reps 5]
 
 Output: results/effects_cost.json and a table (ms/step, ratio to no effect). benchmarks/
 throughput.py runs the same measurement after its own (`--no-effects` skips it).
@@ -41,20 +41,20 @@ def time_steps(sim, steps: int) -> tuple[float, float]:
     space_step, inside = world.space.step, [0.0]
 
     def timed(dt):
-        t = time.perf_counter()
+        t = time.process_time()
         space_step(dt)
-        inside[0] += time.perf_counter() - t
+        inside[0] += time.process_time() - t
 
     world.space.step = timed
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(steps):
         world.step()
-    total = time.perf_counter() - t0
+    total = time.process_time() - t0
     del world.space.step
     return total / steps * 1e3, inside[0] / steps * 1e3
 
 
-def measure(n: int = 1000, steps: int = 400, reps: int = 2, log=print) -> dict:
+def measure(n: int = 1000, steps: int = 400, reps: int = 5, log=print) -> dict:
     """Per effect: ms per World.step without and with it, on copies of one released pass."""
     base = Simulation(filled_pass_scenario(n), 1)
     base.settle()
@@ -72,14 +72,24 @@ def measure(n: int = 1000, steps: int = 400, reps: int = 2, log=print) -> dict:
                     effect.setup(sim.world)
                     sim.world.effects.append(effect)
                 times[kind].append(time_steps(sim, steps))
-        without, without_in = np.mean(times["without"], axis=0)
-        with_, with_in = np.mean(times["with"], axis=0)
+        w_o, w_ = np.array(times["without"]), np.array(times["with"])
+        # one ratio per repetition (its two copies with against its two without, measured
+        # side by side): the machine's speed drifts between repetitions, and the median of
+        # these ratios follows it less than a ratio of means over the whole run would
+        per_rep = w_[:, 0].reshape(reps, 2).mean(1) / w_o[:, 0].reshape(reps, 2).mean(1)
+        without, without_in = w_o.mean(axis=0)
+        with_, with_in = w_.mean(axis=0)
         rows.append(dict(effect=name, value=value, ms_without=without, ms_with=with_,
-                         ratio=with_ / without, ms_chipmunk_without=without_in,
-                         ms_chipmunk_with=with_in, ms_effect_code=with_ - with_in))
+                         ratio=float(np.median(per_rep)),
+                         ratio_range=[float(per_rep.min()), float(per_rep.max())],
+                         ms_chipmunk_without=without_in, ms_chipmunk_with=with_in,
+                         ms_effect_code=with_ - with_in,
+                         code_share=(with_ - with_in) / without))
         log(f"{name:20s} {value:>6g}: {without:.3f} -> {with_:.3f} ms/step "
-            f"(x{with_ / without:.2f}); inside Chipmunk {without_in:.3f} -> {with_in:.3f}, "
-            f"orepass's effect code {with_ - with_in:.3f}")
+            f"(x{rows[-1]['ratio']:.2f}, {per_rep.min():.2f}-{per_rep.max():.2f} over "
+            f"{reps} repetitions); inside Chipmunk {without_in:.3f} -> {with_in:.3f}, "
+            f"orepass's effect code {with_ - with_in:.3f} (+{rows[-1]['code_share']:.0%} of "
+            f"a plain step)")
     return dict(rows=rows, n_disks=base.n_release, steps=steps, reps=reps)
 
 
@@ -87,7 +97,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--steps", type=int, default=400)
-    ap.add_argument("--reps", type=int, default=2)
+    ap.add_argument("--reps", type=int, default=5)
     args = ap.parse_args()
     out = measure(args.n, args.steps, args.reps, log=lambda s: print(s, flush=True))
     write_json(RESULTS / "effects_cost.json", dict(out, machine=machine_info()))

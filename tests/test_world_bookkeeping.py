@@ -7,13 +7,16 @@ from __future__ import annotations
 
 import numpy as np
 import pymunk
+import pymunk.batch as pb
 import pytest
 
 from orepass_app.effects import available
-from orepass_app.effects.base import contact_sum
+from orepass_app.engine import contact_kernels as ck
 from orepass_app.engine.simulation import Simulation
 from orepass_app.engine.scenario import load_scenario
 from orepass_app.shipped import resolve_scenario
+from orepass_app.effects.cohesion import pull_off_force
+from orepass_app.engine import world as wm
 from orepass_app.engine.world import _BodyCodes
 
 
@@ -28,16 +31,15 @@ def released():
     return sim
 
 
-def test_id_lookup_by_table_and_by_sorted_search_and_unknown_ids():
-    """Close addresses get the table, addresses spread over terabytes the sorted search; both
-    map every registered id to its code and anything else to UNKNOWN."""
+def test_id_lookup_of_close_and_far_addresses_and_unknown_ids():
+    """Close addresses and addresses spread over terabytes: the hash table maps every
+    registered id to its code and anything else (0, neighbours, the extremes) to UNKNOWN."""
     rng = np.random.default_rng(3)
     near = np.uint64(2**33) + np.uint64(64) * rng.permutation(5000)[:500].astype(np.uint64)
     far = np.unique(rng.integers(1, 2**40, 500).astype(np.uint64)) * np.uint64(64)
-    for ids, has_table in ((near, True), (far, False)):
+    for ids in (near, far):
         codes = np.concatenate([np.arange(len(ids) - 3), [-1, -2, -3]])
         lut = _BodyCodes(ids, codes)
-        assert (lut._table is not None) == has_table
         got = lut.lookup(ids[::-1].copy())
         np.testing.assert_array_equal(got, codes[::-1])
         strangers = np.concatenate([ids[:5] + np.uint64(16), ids[:5] - np.uint64(64 * 10**6),
@@ -87,8 +89,8 @@ def test_an_effect_that_acts_every_few_steps_reads_nothing_in_between(released, 
     effect.setup(world)
     world.effects.append(effect)
     reads = []
-    monkeypatch.setattr(world, "read_contacts", lambda touching=False: reads.append(1) or
-                        type(world).read_contacts(world, touching))
+    monkeypatch.setattr(world, "read_contacts", lambda touching=False, points=True:
+                        reads.append(1) or type(world).read_contacts(world, touching, points))
     try:
         start = world.steps
         for _ in range(20):
@@ -100,11 +102,110 @@ def test_an_effect_that_acts_every_few_steps_reads_nothing_in_between(released, 
 
 
 
+# The numpy code the compiled contact loops replaced, verbatim: the loops must give its
+# numbers to the bit, so that every figure made with effects before them still stands.
+
+def _reference_contacts(world, touching):
+    buf = world._buf
+    buf.clear()
+    pb.get_space_arbiters(world.space, wm._ARB_FIELDS, buf)
+    ints = np.frombuffer(buf.int_buf(), dtype=np.uintp).reshape(-1, 3)
+    f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)
+    codes = world._codes(ints[:, :2].astype(np.uint64))
+    ca, cb = codes[:, 0], codes[:, 1]
+    live = (ints[:, 2] > 0) & (ca != _BodyCodes.UNKNOWN) & (cb != _BodyCodes.UNKNOWN)
+    if not touching:
+        live &= (f[:, 0] != 0) | (f[:, 1] != 0)
+    swap = ca < 0
+    a = np.where(swap, cb, ca)
+    b = np.where(swap, ca, cb)
+    key = a * world._pair_base + (b + world._n_walls)
+    key[~live] = np.iinfo(np.int64).max
+    order = np.argsort(key)[:np.count_nonzero(live)]
+    f = f[order]
+    sign = np.where(swap[order], -1.0, 1.0)[:, None]
+    return a[order], b[order], f[:, 0:2] * sign, f[:, 2:4] * sign, f[:, 4:6].copy()
+
+
+def _reference_pair_sum(values, c, n):
+    pp = c.b >= 0
+    both = np.concatenate([c.a, c.b[pp]])
+    v = np.concatenate([values, -values[pp]])
+    if v.ndim == 1:
+        return np.bincount(both, v, n)
+    return np.stack([np.bincount(both, v[:, k], n) for k in range(v.shape[1])], axis=1)
+
+
+def _reference_rolling(world, w, c, mu_r):
+    dt = world.dt
+    a, b = c.a, c.b
+    pp = b >= 0
+    bi = np.where(pp, b, 0)
+    ra, rb = world.radius[a], world.radius[bi]
+    r_eff = np.where(pp, ra * rb / (ra + rb), ra)
+    ia, ib = world.inertia[a], world.inertia[bi]
+    i_eff = np.where(pp, ia * ib / (ia + ib), ia)
+    w_rel = w[a] - np.where(pp, w[bi], 0.0)
+    fn = np.abs(c.normal_impulse) / dt
+    n = len(world.radius)
+    count = np.bincount(a, minlength=n) + np.bincount(bi[pp], minlength=n)
+    share = np.maximum(count[a], np.where(pp, count[bi], 1))
+    stop = i_eff * np.abs(w_rel) / (dt * share)
+    m = -np.sign(w_rel) * np.minimum(mu_r * r_eff * fn, stop)
+    return _reference_pair_sum(m, c, n)
+
+
+def _reference_cohesion(world, c, gamma):
+    a, b = c.a, c.b
+    pp = b >= 0
+    f = np.where(pp, pull_off_force(gamma, world.radius[a], world.radius[np.where(pp, b, 0)]),
+                 pull_off_force(gamma, world.radius[a]))
+    return _reference_pair_sum(f[:, None] * c.normal, c, len(world.radius))
+
+
+@pytest.mark.parametrize("touching", [False, True])
+@pytest.mark.parametrize("points", [True, False])
+def test_compiled_contact_read_equals_the_numpy_read_to_the_bit(released, touching, points):
+    """Sorted, filtered, particle first, impulse and normal flipped with the swap: the same
+    arrays as the numpy code gave, on a packed pass whose space also holds a body this World
+    does not know (plate friction's static body, a hand-made segment: left out). The
+    effects' read (no points) gives the same contacts without the point."""
+    world = released.world
+    got = world.read_contacts(touching=touching, points=points)
+    want = _reference_contacts(world, touching)
+    assert len(got.a) > 100
+    assert (got.point is None) == (not points)
+    for g, w in zip((got.a, got.b, got.impulse, got.normal, got.point), want):
+        if g is not None:
+            assert g.shape == w.shape and g.dtype == w.dtype and np.array_equal(g, w)
+
+
+def test_compiled_rolling_and_cohesion_sums_equal_the_numpy_ones_to_the_bit(released):
+    """Rolling resistance's moments and cohesion's pull-off forces, summed per particle: to the
+    bit what the numpy code gave, with angular velocities spread over decades (so that both
+    the cap and the stop term bind) and some exactly zero (sign 0), at several strengths."""
+    world = released.world
+    c = world.read_contacts(touching=True)
+    rng = np.random.default_rng(11)
+    n = len(world.radius)
+    w = rng.normal(size=n) * 10.0 ** rng.uniform(-4, 2, size=n)
+    w[rng.random(n) < 0.1] = 0.0
+    for mu_r in (0.05, 0.3, 1.0):
+        want = _reference_rolling(world, w, c, mu_r)
+        got = ck.rolling_torques(c.a, c.b, c.impulse, c.normal, world.radius, world.inertia,
+                                 w, mu_r, world.dt)
+        assert np.count_nonzero(want) > 100 and np.array_equal(got, want)
+    for gamma in (0.01, 0.15, 0.3):
+        want = _reference_cohesion(world, c, gamma)
+        got = ck.cohesion_forces(c.a, c.b, c.normal, world.radius, gamma)
+        assert got.shape == want.shape and np.array_equal(got, want)
+
+
 @pytest.mark.parametrize("columns", [0, 2])
 def test_contact_sums_equal_to_the_bit_bincount_on_a_then_add_at_on_b(released, columns):
     """Rolling resistance and cohesion add each contact's moment or force to a and its opposite
-    to b with one bincount over both sides. That gives, to the bit, what bincount on a
-    followed by np.add.at on b gave (the order every figure made with effects was computed
+    to b in one compiled loop over a's sides, then b's. That gives, to the bit, what bincount
+    on a followed by np.add.at on b gave (the order every figure made with effects was computed
     in): checked on the contacts of a packed pass, with values spread over decades."""
     world = released.world
     c = world.read_contacts(touching=True)
@@ -120,5 +221,7 @@ def test_contact_sums_equal_to_the_bit_bincount_on_a_then_add_at_on_b(released, 
     else:
         want = np.bincount(c.a, values, n)
     np.add.at(want, c.b[pp], -values[pp])
-    got = contact_sum(values, c, n)
+    got = (ck._pair_sum(values, c.a, c.b, n) if not columns else
+           np.stack([ck._pair_sum(values[:, k].copy(), c.a, c.b, n) for k in range(columns)],
+                    axis=1))
     assert got.shape == want.shape and np.array_equal(got, want)

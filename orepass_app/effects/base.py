@@ -67,20 +67,6 @@ def check_values(effect: type["Effect"], values: dict, source: str = "",
     return out
 
 
-def contact_sum(values, contacts, n: int):
-    """Per particle (n of them), the sum of `values` (one row per contact, acting on particle
-    a) and of -values (on particle b, for particle pairs): a moment or force pair. One bincount
-    per column over both sides, each particle's a-side terms in contact order and then its
-    b-side ones: to the bit the sums of bincount on a followed by np.add.at on b (the order
-    every figure made with effects was computed in), and several times faster."""
-    pp = contacts.b >= 0
-    both = np.concatenate([contacts.a, contacts.b[pp]])
-    v = np.concatenate([values, -values[pp]])
-    if v.ndim == 1:
-        return np.bincount(both, v, n)
-    return np.stack([np.bincount(both, v[:, k], n) for k in range(v.shape[1])], axis=1)
-
-
 class Effect:
     """Base class: subclass, set `name`, `params`, and override `setup` / `apply`."""
 

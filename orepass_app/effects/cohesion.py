@@ -22,7 +22,8 @@ import math
 
 import numpy as np
 
-from .base import Effect, Param, contact_sum, register
+from ..engine.contact_kernels import cohesion_forces
+from .base import Effect, Param, register
 
 
 def pull_off_force(gamma: float, r_a, r_b=None):
@@ -46,11 +47,7 @@ class Cohesion(Effect):
         gamma = self.values["gamma"]
         if contacts is None or len(contacts.a) == 0:
             return
-        a, b = contacts.a, contacts.b
-        pp = b >= 0
-        f = np.where(pp, pull_off_force(gamma, world.radius[a],
-                                        world.radius[np.where(pp, b, 0)]),
-                     pull_off_force(gamma, world.radius[a]))
-        # contacts.normal points from a towards b (or the wall): pull a that way, b back
-        fv = f[:, None] * contacts.normal
-        world.add_force(contact_sum(fv, contacts, len(world.radius)))
+        # contacts.normal points from a towards b (or the wall): pull a that way, b back; one
+        # compiled loop over the contacts (engine/contact_kernels.py), pull_off_force's law
+        world.add_force(cohesion_forces(contacts.a, contacts.b, contacts.normal, world.radius,
+                                        gamma))

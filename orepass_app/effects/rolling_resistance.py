@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Effect, Param, contact_sum, register
+from ..engine.contact_kernels import rolling_torques
+from .base import Effect, Param, register
 
 
 @register
@@ -33,23 +34,11 @@ class RollingResistance(Effect):
         mu_r = self.values["mu_r"]
         if mu_r == 0.0 or len(contacts.a) == 0:
             return
-        dt = world.dt
         w = np.zeros(len(world.radius))
         w[bodies.pid] = bodies.angvel
-        a, b = contacts.a, contacts.b
-        pp = b >= 0
-        bi = np.where(pp, b, 0)
-        ra, rb = world.radius[a], world.radius[bi]
-        r_eff = np.where(pp, ra * rb / (ra + rb), ra)
-        ia, ib = world.inertia[a], world.inertia[bi]
-        i_eff = np.where(pp, ia * ib / (ia + ib), ia)
-        w_rel = w[a] - np.where(pp, w[bi], 0.0)
-        fn = np.abs(contacts.normal_impulse) / dt
         # each contact may stop at most its share of the relative rotation within one step, so
-        # the sum over a body's contacts never overshoots (a Jacobi-style split)
-        n = len(world.radius)
-        count = np.bincount(a, minlength=n) + np.bincount(bi[pp], minlength=n)
-        share = np.maximum(count[a], np.where(pp, count[bi], 1))
-        stop = i_eff * np.abs(w_rel) / (dt * share)
-        m = -np.sign(w_rel) * np.minimum(mu_r * r_eff * fn, stop)
-        world.add_torque(contact_sum(m, contacts, n))
+        # the sum over a body's contacts never overshoots (a Jacobi-style split); one compiled
+        # loop (engine/contact_kernels.py) over the contacts
+        world.add_torque(rolling_torques(contacts.a, contacts.b, contacts.impulse,
+                                         contacts.normal, world.radius, world.inertia, w,
+                                         mu_r, world.dt))

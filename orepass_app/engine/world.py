@@ -21,6 +21,7 @@ import numpy as np
 import pymunk
 import pymunk.batch as pb
 
+from . import contact_kernels
 from .geometry import Vessel, sizes_as_diameters
 from .grain_shapes import SPHERE_FACTOR
 from .packing import Fill
@@ -28,10 +29,11 @@ from .packing import Fill
 _BODY_FIELDS = (pb.BodyFields.BODY_ID | pb.BodyFields.ANGLE | pb.BodyFields.POSITION
                 | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY)
 _BODY_COLUMNS = 6            # angle, x, y, vx, vy, w: pymunk's order of the fields
-_ARB_FIELDS = (pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
-               | pb.ArbiterFields.CONTACT_COUNT | pb.ArbiterFields.TOTAL_IMPULSE
-               | pb.ArbiterFields.NORMAL | pb.ArbiterFields.POINT_A_1)
-_SET_FIELDS = pb.BodyFields.FORCE | pb.BodyFields.TORQUE
+_ARB_FIELDS_EFFECTS = (pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
+                       | pb.ArbiterFields.CONTACT_COUNT | pb.ArbiterFields.TOTAL_IMPULSE
+                       | pb.ArbiterFields.NORMAL)      # what effects read: no contact point
+_ARB_FIELDS = _ARB_FIELDS_EFFECTS | pb.ArbiterFields.POINT_A_1
+_SET_FORCE, _SET_TORQUE = pb.BodyFields.FORCE, pb.BodyFields.TORQUE    # pymunk writes force first
 
 
 @dataclass
@@ -53,7 +55,8 @@ class Contacts:
     b: np.ndarray          # (M,) int
     impulse: np.ndarray    # (M, 2) N s on particle a during the last step
     normal: np.ndarray     # (M, 2) unit contact normal
-    point: np.ndarray      # (M, 2) m, contact point on a's surface
+    point: np.ndarray | None   # (M, 2) m, contact point on a's surface; None in the
+                               # effects' read (read_contacts(points=False))
 
     @property
     def normal_impulse(self) -> np.ndarray:
@@ -67,37 +70,21 @@ class Contacts:
 class _BodyCodes:
     """pymunk body id -> particle id (>= 0) or wall code (< 0), for whole arrays at once.
 
-    The ids are addresses: a table indexed by (id - lowest) >> alignment is one gather per
-    lookup (10x faster than a binary search on 1,500 contact ids); where the addresses spread
-    too far for a table, a sorted search does it. Ids not registered (a body added later, e.g.
-    a test segment) map to UNKNOWN, which is neither a particle nor a wall of this World."""
+    The ids are addresses, spread over hundreds of MB: a hash table (contact_kernels.id_table)
+    small enough to stay in cache maps them. Ids not registered (a body added later, e.g. a
+    test segment) map to UNKNOWN, which is neither a particle nor a wall of this World."""
 
-    UNKNOWN = np.iinfo(np.int64).min
-    MAX_TABLE = 1 << 23                         # entries (32 MB of int32)
+    UNKNOWN = contact_kernels.UNKNOWN
 
     def __init__(self, ids: np.ndarray, codes: np.ndarray):
-        order = np.argsort(ids)
-        self._sorted, self._codes = ids[order], codes[order].astype(np.int64)
-        low = int(self._sorted[0])
-        shift = min((int(i) & -int(i)).bit_length() - 1 for i in ids.tolist())
-        span = ((int(self._sorted[-1]) - low) >> shift) + 1
-        self._table = None
-        if span <= self.MAX_TABLE:
-            slot = (self._sorted - np.uint64(low)) >> np.uint64(shift)
-            self._table = np.full(span + 1, len(ids), dtype=np.int32)     # -> the sentinel
-            self._table[slot] = np.arange(len(ids))
-            self._low, self._shift = np.uint64(low), np.uint64(shift)
-        # one sentinel entry after the registered ones: an unknown id's match
-        self._sorted = np.append(self._sorted, np.uint64(0))
-        self._codes = np.append(self._codes, self.UNKNOWN)
+        ids = np.asarray(ids, dtype=np.uint64)
+        if len(np.unique(ids)) != len(ids) or np.any(ids == 0):
+            raise ValueError("body ids must be distinct addresses (never 0)")
+        self.tables = contact_kernels.id_table(ids, np.asarray(codes, dtype=np.int64))
 
     def lookup(self, ids: np.ndarray) -> np.ndarray:
-        if self._table is not None:
-            # an id below the lowest wraps to a huge index: clipped onto the sentinel slot
-            k = self._table[np.minimum((ids - self._low) >> self._shift, len(self._table) - 1)]
-        else:
-            k = np.minimum(np.searchsorted(self._sorted[:-1], ids), len(self._sorted) - 2)
-        return np.where(self._sorted[k] == ids, self._codes[k], self.UNKNOWN)
+        return contact_kernels.lookup_codes(np.ascontiguousarray(ids, dtype=np.uint64),
+                                            *self.tables)
 
 
 class World:
@@ -158,7 +145,7 @@ class World:
         self.effects = [e for e in effects if not e.is_off]
         self._torque = np.zeros(n)
         self._force = np.zeros((n, 2))
-        self._forces_added = False
+        self._force_added = self._torque_added = False
         for effect in self.effects:
             effect.setup(self)
 
@@ -213,34 +200,38 @@ class World:
         ids, f = self._raw_bodies()
         rows, pid = self._layout(ids)
         st = self._state_from(rows, pid, f)
-        contacts = (self.read_contacts(touching=True)
+        contacts = (self.read_contacts(touching=True, points=False)
                     if any(e.needs_contacts for e in acting) else None)
-        self._forces_added = False
+        self._force_added = self._torque_added = False
         for effect in acting:
             effect.apply(self, st, contacts)
-        if not self._forces_added:
-            return
-        out = np.zeros((len(ids), 3))
-        out[rows, 0:2] = self._force[pid]
-        out[rows, 2] = self._torque[pid]
-        self._set_buf.set_float_buf(out.ravel())
-        pb.set_space_bodies(self.space, _SET_FIELDS, self._set_buf)
+        if self._force_added or self._torque_added:
+            self._write_forces(len(ids), rows, pid)
+
+    def _write_forces(self, n_rows: int, rows: np.ndarray, pid: np.ndarray) -> None:
+        """Forces and torques added this step, one bulk write of only the fields added to
+        (Chipmunk has zeroed both after the last step, so a field left out stays zero)."""
+        force, torque = self._force_added, self._torque_added
+        out = contact_kernels.body_rows(n_rows, rows, pid, self._force, self._torque, force,
+                                        torque)
+        fields = (_SET_FORCE | _SET_TORQUE if force and torque else
+                  _SET_FORCE if force else _SET_TORQUE)
+        self._set_buf.set_float_buf(out)
+        pb.set_space_bodies(self.space, fields, self._set_buf)
 
     def add_torque(self, torque: np.ndarray) -> None:
         """Add torques (N m) for the coming step, one per particle id (effects call this)."""
-        self._start_forces()
+        if not self._torque_added:
+            self._torque[:] = 0.0
+            self._torque_added = True
         self._torque += torque
 
     def add_force(self, force: np.ndarray) -> None:
         """Add forces (N), shape (n_particles, 2), for the coming step."""
-        self._start_forces()
-        self._force += force
-
-    def _start_forces(self) -> None:
-        if not self._forces_added:
-            self._torque[:] = 0.0
+        if not self._force_added:
             self._force[:] = 0.0
-            self._forces_added = True
+            self._force_added = True
+        self._force += force
 
     # -- bulk reads -----------------------------------------------------------------------
     def _codes(self, ids: np.ndarray) -> np.ndarray:
@@ -271,41 +262,26 @@ class World:
         return rows, codes[rows]
 
     def _state_from(self, rows: np.ndarray, pid: np.ndarray, f: np.ndarray) -> State:
-        f = f[rows]
-        return State(pid=pid.copy(), pos=f[:, 1:3].copy(), vel=f[:, 3:5].copy(),
-                     angvel=f[:, 5].copy(), angle=f[:, 0].copy())
+        f = f[rows]         # a copy: the buffer's memory is reused by the next read
+        return State(pid=pid.copy(), pos=f[:, 1:3], vel=f[:, 3:5], angvel=f[:, 5],
+                     angle=f[:, 0])
 
-    def read_contacts(self, touching: bool = False) -> Contacts:
+    def read_contacts(self, touching: bool = False, points: bool = True) -> Contacts:
         """Contacts that carried an impulse in the last step; with `touching`, every pair in
-        contact (cohesion acts on grains that touch while pulling apart).
+        contact (cohesion acts on grains that touch while pulling apart). `points` False
+        leaves the contact points out (`point` None): the effects' read, a fifth cheaper.
 
         Sorted by (a, b): Chipmunk's arbiter set is ordered by memory address, which differs
         between processes, and the effects' sums over contacts must not."""
         buf = self._buf
         buf.clear()
-        pb.get_space_arbiters(self.space, _ARB_FIELDS, buf)
+        pb.get_space_arbiters(self.space, _ARB_FIELDS if points else _ARB_FIELDS_EFFECTS, buf)
         ints = np.frombuffer(buf.int_buf(), dtype=np.uintp).reshape(-1, 3)
-        f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)
-        codes = self._codes(ints[:, :2].astype(np.uint64))     # both bodies in one lookup
-        ca, cb = codes[:, 0], codes[:, 1]
-        # a body added to the space by hand (unknown) is left out like a pair not touching
-        live = (ints[:, 2] > 0) & (ca != _BodyCodes.UNKNOWN) & (cb != _BodyCodes.UNKNOWN)
-        if not touching:
-            live &= (f[:, 0] != 0) | (f[:, 1] != 0)
-        swap = ca < 0                           # put the particle first
-        a = np.where(swap, cb, ca)
-        b = np.where(swap, ca, cb)
-        # one int64 key orders like np.lexsort((b, a)) (a >= 0, b >= -walls), 8x faster; the
-        # pairs left out sort last and are cut off, so one sort does the filter too. Every
-        # kept key is unique (one shape per body: one arbiter per pair), so any sort gives the
-        # stable order
-        key = a * self._pair_base + (b + self._n_walls)
-        key[~live] = np.iinfo(np.int64).max
-        order = np.argsort(key)[:np.count_nonzero(live)]
-        f = f[order]
-        sign = np.where(swap[order], -1.0, 1.0)[:, None]
-        return Contacts(a=a[order], b=b[order], impulse=f[:, 0:2] * sign,
-                        normal=f[:, 2:4] * sign, point=f[:, 4:6].copy())
+        f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6 if points else 4)
+        a, b, impulse, normal, point = contact_kernels.sorted_contacts(
+            ints, f, *self._ids.tables, self._pair_base, self._n_walls, touching)
+        return Contacts(a=a, b=b, impulse=impulse, normal=normal,
+                        point=point if points else None)
 
     # -- changes --------------------------------------------------------------------------
     def remove_particles(self, pids: np.ndarray) -> None:
