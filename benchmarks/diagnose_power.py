@@ -49,11 +49,14 @@ from orepass_app.validation.clogging import wilson_interval  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "diagnose_power.json"
 PNG = ROOT / "docs" / "validation" / "diagnose_power.png"
-# three strengths per effect, about a factor 2 apart, around the confusion matrix's values
-STRENGTHS = {"plate_friction": ("mu_p", (0.0025, 0.005, 0.01)),
-             "wall_friction": ("scale", (0.9, 0.8, 0.6)),
-             "rolling_resistance": ("mu_r", (0.05, 0.1, 0.2)),
-             "cohesion": ("gamma", (0.04, 0.08, 0.15))}
+# three strengths per effect, about a factor 2 apart, from about the detection limit at 5%
+# noise (README "What the data could miss") upwards, inside the bounds (a fit at a bound is
+# never an explanation). The first run's strengths (plate friction 0.0025-0.01, from the
+# confusion matrix at 2% noise) all went unnoticed; their entries stay in the results.
+STRENGTHS = {"plate_friction": ("mu_p", (0.01, 0.02, 0.04)),
+             "wall_friction": ("scale", (0.8, 0.6, 0.4)),
+             "rolling_resistance": ("mu_r", (0.25, 0.5, 0.8)),
+             "cohesion": ("gamma", (0.1, 0.2, 0.27))}
 FOUND_SHARE = 0.8
 
 
