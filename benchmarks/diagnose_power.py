@@ -40,6 +40,7 @@ from orepass_app.effects import EffectSpec, default_candidates  # noqa: E402
 from orepass_app.runs.cache import RunCache  # noqa: E402
 from orepass_app.runs.ensemble import run_study  # noqa: E402
 from orepass_app.runs.settings import RunSettings  # noqa: E402
+from orepass_app.study.compare import FAMILY_FAIL  # noqa: E402
 from orepass_app.study.diagnose import diagnose  # noqa: E402
 from orepass_app.study.evaluate import Evaluator  # noqa: E402
 from orepass_app.study.measurements import Measurements  # noqa: E402
@@ -58,6 +59,14 @@ STRENGTHS = {"plate_friction": ("mu_p", (0.01, 0.02, 0.04)),
              "rolling_resistance": ("mu_r", (0.25, 0.5, 0.8)),
              "cohesion": ("gamma", (0.1, 0.2, 0.27))}
 FOUND_SHARE = 0.8
+# the failing-line rule an entry was judged by: a line failed beyond |z| 3 until the level
+# grew with the number of values (compare.z_fail); entries from before carry no `rule`
+RULE = f"sidak {FAMILY_FAIL:g}"
+OLD_RULE = "fixed 3"
+
+
+def _rule(entry: dict) -> str:
+    return entry.get("rule", OLD_RULE)
 
 
 def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
@@ -78,6 +87,7 @@ def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
     return dict(status=v["status"], diagnosed=v["effect"], params=v["params"], text=v["text"],
                 baseline_score=result["baseline"]["score"],
                 failing=result["baseline"]["failing"], runs=ev.runs,
+                worst_z=result["baseline"]["worst_z"], z_fail=result["baseline"]["z_fail"],
                 wall_s=time.perf_counter() - t0)
 
 
@@ -99,19 +109,35 @@ def plan(part: str, draws: int, replicates: int, effects: list[str]) -> list[tup
     return out
 
 
+def _false_alarm_lines(fa: list[dict], title: str) -> list[str]:
+    k = sum(e["status"] != "nothing_missing" for e in fa)
+    lo, hi = wilson_interval(k, len(fa))
+    lines = [f"{title}: {k} of {len(fa)} draws ({100 * k / len(fa):.1f}%, Wilson 95% "
+             f"{100 * lo:.1f}-{100 * hi:.1f}%; target <= 5%)"]
+    for e in fa:
+        if e["status"] != "nothing_missing":
+            lines.append(f"    draw {e['draw']}: {e['status']} {e['diagnosed'] or ''} "
+                         f"(baseline {e['baseline_score']:.2f}, failing {e['failing']})")
+    return lines
+
+
 def report(entries: list[dict]) -> str:
+    """The current rule's figures; the false alarms of the old rule too, and how the draws
+    it judged fare now (the same draws, so not an independent test of the new rule: the draws
+    beyond them are)."""
     lines = []
-    fa = [e for e in entries if e["part"] == "false_alarms"]
-    if fa:
-        k = sum(e["status"] != "nothing_missing" for e in fa)
-        lo, hi = wilson_interval(k, len(fa))
-        lines.append(f"false alarms: {k} of {len(fa)} draws ({100 * k / len(fa):.0f}%, Wilson "
-                     f"95% {100 * lo:.0f}-{100 * hi:.0f}%; target <= 5%)")
-        for e in fa:
-            if e["status"] != "nothing_missing":
-                lines.append(f"    draw {e['draw']}: {e['status']} {e['diagnosed'] or ''} "
-                             f"(baseline {e['baseline_score']:.2f}, failing {e['failing']})")
-    det = [e for e in entries if e["part"] == "detection"]
+    old = {e["draw"] for e in entries if e["part"] == "false_alarms" and _rule(e) == OLD_RULE}
+    for rule in (OLD_RULE, RULE):
+        fa = [e for e in entries if e["part"] == "false_alarms" and _rule(e) == rule]
+        if not fa:
+            continue
+        lines += _false_alarm_lines(fa, f"false alarms, rule {rule}")
+        if rule == RULE and old:
+            for name, part in (("the old rule's draws", [e for e in fa if e["draw"] in old]),
+                               ("new draws", [e for e in fa if e["draw"] not in old])):
+                if part:
+                    lines += ["  " + x for x in _false_alarm_lines(part, name)[:1]]
+    det = [e for e in entries if e["part"] == "detection" and _rule(e) == RULE]
     for name in dict.fromkeys(e["effect"] for e in det):
         rows = [e for e in det if e["effect"] == name]
         rates = []
@@ -141,7 +167,7 @@ def plot(entries: list[dict]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    det = [e for e in entries if e["part"] == "detection"]
+    det = [e for e in entries if e["part"] == "detection" and _rule(e) == RULE]
     names = list(dict.fromkeys(e["effect"] for e in det))
     if not names:
         return
@@ -175,14 +201,14 @@ def main() -> int:
     entries = read_entries(RESULTS)
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
-        done = {(e["part"], e["hidden"], e["draw"]) for e in entries}
+        done = {(e["part"], e["hidden"], e["draw"]) for e in entries if _rule(e) == RULE}
         for part, hidden, draw, named in plan(args.part, args.draws, args.replicates,
                                               args.effects):
             label = _label(hidden)
             if (part, label, draw) in done:
                 continue
             print(f"{part}: hidden {label}, draw {draw}", flush=True)
-            entry = dict(part=part, hidden=label, draw=draw, noise=args.noise,
+            entry = dict(part=part, hidden=label, draw=draw, noise=args.noise, rule=RULE,
                          **one_draw(study, hidden, draw, args.noise, args.seeds,
                                     args.truth_seeds, args.workers,
                                     fit=bool(hidden) or args.fit_alarms))

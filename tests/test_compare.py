@@ -18,7 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from orepass_app import cli
-from orepass_app.study.compare import Z_FAIL, chi2_band, compare
+from orepass_app.study.compare import FAMILY_FAIL, Z_FAIL, chi2_band, compare, z_fail
 from orepass_app.recording.atomic import json_safe
 from orepass_app.runs.ensemble import run_study
 from orepass_app.runs.settings import RunSettings
@@ -54,20 +54,20 @@ def setup(tmp_path_factory):
     return d, study, truth, model
 
 
-def _precise_plan(study, truth, max_rel_spread=0.06):
-    """The synthetic experiment's rows whose trial-to-trial scatter is under 6%: a 30% error is
-    then 8 or more combined sigmas (6 trials, 6 seeds: z above 3.5 after Welch's t with about
-    8 degrees of freedom), so it cannot hide in the noise, and an agreeing row crosses
-    3 sigmas with probability 0.3%. Noisier rows (the start-up at the upper probes, 10-20%
-    scatter) would need more trials to resolve 30%."""
-    keep = []
-    for row in plan_rows(study, truth):
-        case, q, probe, t = row
-        ev = ensemble_value(truth[case], q, probe, t)
-        if q == "arched" or (ev.mean and ev.valid == ev.total
-                             and ev.spread <= max_rel_spread * abs(ev.mean)):
-            keep.append(row)
-    return keep
+def _precise_plan(study, truth, model, max_rel_spread=0.06):
+    """The synthetic experiment's rows whose scatter over trials and over the model's seeds
+    are both under 6%: a 30% error is then 8.7 or more combined sigmas (6 trials, 6 seeds:
+    z above 4.4 after Welch's t with about 10 degrees of freedom, beyond the failing level
+    of 3.7-3.8 for this file's 40-50 values), so it cannot hide in the noise. Noisier rows
+    (the start-up at the upper probes, 10-20% scatter) would need more trials to resolve
+    30%."""
+    def precise(ensemble, q, probe, t):
+        ev = ensemble_value(ensemble, q, probe, t)
+        return ev.mean and ev.valid == ev.total and ev.spread <= max_rel_spread * abs(ev.mean)
+
+    return [row for row in plan_rows(study, truth)
+            if row[1] == "arched" or (precise(truth[row[0]], *row[1:])
+                                      and precise(model[row[0]], *row[1:]))]
 
 
 def _roundtrip(d, study, rows, name):
@@ -84,11 +84,33 @@ def test_own_ensemble_agrees_within_chi_square_spread(setup):
     assert cmp.n_scored == len(meas.rows) > 60
     assert lo <= cmp.score <= hi, (cmp.score, lo, hi)
     assert cmp.failures == [] and all(r.agrees for r in cmp.rows)
+    # the failing level is the one for this file's number of values, and each row's verdict
+    # follows from its own |z| against it
+    assert cmp.z_fail == z_fail(cmp.n_scored) > 3.7
+    assert all(r.agrees == (abs(r.z) <= cmp.z_fail) for r in cmp.rows)
+
+
+@pytest.mark.parametrize("n", [3, 5, 20, 168])
+def test_failing_level_holds_the_chance_of_any_false_failure_at_one_percent(n):
+    """Files of n values from an agreeing model (z ~ N(0, 1)): a share FAMILY_FAIL of them
+    has a value beyond z_fail(n) (Sidak), whatever n; at 3 values the floor of 3 sits above
+    Sidak's level, so fewer. 40,000 files: the share's sd is 0.05%, the tolerance 4 sd."""
+    z = np.random.default_rng(n).standard_normal((40_000, n))
+    share = float(np.mean(np.abs(z).max(axis=1) > z_fail(n)))
+    tol = 4 * math.sqrt(FAMILY_FAIL * (1 - FAMILY_FAIL) / z.shape[0])
+    if z_fail(n) == Z_FAIL:
+        assert share <= FAMILY_FAIL + tol and share == pytest.approx(
+            1 - (1 - 0.0027) ** n, abs=tol)
+    else:
+        assert share == pytest.approx(FAMILY_FAIL, abs=tol)
+    # a fixed 3 would fail a third of the agreeing 168-value files somewhere
+    if n == 168:
+        assert np.mean(np.abs(z).max(axis=1) > Z_FAIL) > 0.3
 
 
 def test_upper_half_raised_30_percent_fails_exactly_there(setup):
     d, study, truth, model = setup
-    rows = synthesize(study, truth, plan=_precise_plan(study, truth))
+    rows = synthesize(study, truth, plan=_precise_plan(study, truth, model))
     heights = {c.name: c for c in study.cases}
     from orepass_app.engine.geometry import build_geometry, probe_points
 
@@ -124,7 +146,7 @@ def test_arching_mismatch_is_flagged_with_its_direction(setup):
     meas = _roundtrip(d, study, rows, "arched.csv")
     cmp = compare(study, meas, model)
     bad = [r for r in cmp.rows if r.case == "fine" and r.quantity == "arched"]
-    assert len(bad) == 1 and not bad[0].agrees and bad[0].z < -Z_FAIL
+    assert len(bad) == 1 and not bad[0].agrees and bad[0].z < -cmp.z_fail
     assert bad[0].model == 0.0
     (group,) = [f for f in cmp.failures if f["quantity"] == "arched"]
     assert "fine" in group["sentence"] and "model arches too rarely" in group["sentence"]

@@ -27,7 +27,7 @@ def _cmp(score, failing=()):
     z = math.sqrt(score)
     rows = [SimpleNamespace(line=7, agrees=7 not in failing, z=z),
             SimpleNamespace(line=8, agrees=8 not in failing, z=z)]
-    return SimpleNamespace(score=score, rows=rows, n_scored=2)
+    return SimpleNamespace(score=score, rows=rows, n_scored=2, z_fail=Z_FAIL)
 
 
 def grid(p):

@@ -98,7 +98,8 @@ def test_interrupted_diagnose_keeps_each_candidates_search_so_far(tmp_path):
     assert proc.wait(timeout=120) == 130
     partial = json.loads((tmp_path / "d" / "diagnose.partial.json").read_text())
     assert partial["complete"] is False and partial["verdict"] is None
-    assert partial["baseline"]["failing"]
+    base = partial["baseline"]                      # the plain model disagrees: fits began
+    assert base["failing"] or base["score"] > base["band_99"][1]
     assert "candidates" not in partial              # none had finished its search
     assert sorted(partial["searching"]) == ["air_drag", "fluid_drag"]
     assert all(len(path) >= GRID_POINTS for path in partial["searching"].values())

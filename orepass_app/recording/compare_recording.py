@@ -26,21 +26,22 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from ..study.compare import LABELS, Z_FAIL, Comparison
+from ..study.compare import LABELS, Comparison
 from ..engine.geometry import build_geometry, probe_points
 from .atomic import atomic_path
 from .rrd_whole import flush_file_sink, rrd_problem
 from ..engine.scenario import mm
 
 MEASURED_COLOUR, MODEL_COLOUR = (180, 180, 180), (240, 140, 40)
-Z_COLOURS = ((2.0, (60, 200, 90)), (Z_FAIL, (240, 170, 40)), (math.inf, (230, 40, 40)))
+GREEN, ORANGE, RED = (60, 200, 90), (240, 170, 40), (230, 40, 40)
 BAR_QUANTITIES = ("flow_velocity", "arched", "discharge_rate")
 
 
-def z_colour(z: float | None) -> tuple[int, int, int]:
-    if z is None:
-        return Z_COLOURS[-1][1]
-    return next(c for lim, c in Z_COLOURS if abs(z) <= lim)
+def z_colour(z: float | None, z_fail: float) -> tuple[int, int, int]:
+    """Green within 2, orange up to the file's failing level, red beyond it or no value."""
+    if z is None or abs(z) > z_fail:
+        return RED
+    return GREEN if abs(z) <= 2.0 else ORANGE
 
 
 def table_markdown(cmp: Comparison, limit: int = 200) -> str:
@@ -67,7 +68,8 @@ def failures_markdown(cmp: Comparison) -> str:
     if cmp.systematic:
         lines.append(f"- The score {cmp.score:.2f} lies above the 99% band "
                      f"({cmp.band[1]:.2f}): the model disagrees with the data as a whole.")
-    return "\n".join(lines) or "The model agrees with every measured value (|z| <= 3)."
+    return "\n".join(lines) or ("The model agrees with every measured value "
+                                 f"(|z| <= {cmp.z_fail:.3g}).")
 
 
 def _mean_series(results, probe: str) -> tuple[np.ndarray, np.ndarray]:
@@ -129,7 +131,7 @@ def _log_residual_markers(rec, case_obj, cmp: Comparison) -> None:
             continue
         pts.append((x, y))
         worst = max(rows, key=lambda r: math.inf if r.z is None else abs(r.z))
-        colours.append(z_colour(worst.z))
+        colours.append(z_colour(worst.z, cmp.z_fail))
         z = "no model value" if worst.z is None else f"z {worst.z:+.1f}"
         n_fail = sum(not r.agrees for r in rows)
         labels.append(f"{pid}: {z}, {n_fail}/{len(rows)} fail"

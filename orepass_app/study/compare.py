@@ -2,7 +2,7 @@
 
 Each measured value is set against the model's ensemble mean over seeds. Its uncertainty is the
 measurement's sigma and the ensemble's standard error together, so z ~ N(0, 1) when the model
-is right; a row fails beyond Z_FAIL. Where both variances are estimated from a few trials or seeds
+is right; a row fails beyond `z_fail(n)` for a file of n values (at least Z_FAIL). Where both variances are estimated from a few trials or seeds
 the ratio is mapped through Student's t (Welch) to the normal z of equal tail probability; an
 arching fraction is a binomial proportion whose variance follows from p, so its z stays plain. The score is chi-square per measured value (about 1 when
 the model agrees within the uncertainty; the band printed beside it is the 99% range of that
@@ -22,7 +22,8 @@ from ..engine.geometry import build_geometry, probe_points
 from .measurements import QUANTITIES, Measurements
 from .model_values import ensemble_value
 
-Z_FAIL = 3.0            # |z| beyond this fails: 0.27% of agreeing values would, by chance
+Z_FAIL = 3.0            # the least |z| that fails: 0.27% of agreeing values lie beyond it
+FAMILY_FAIL = 0.01      # the chance that any value of an agreeing file fails by noise alone
 BAND_PROBABILITY = 0.99
 
 LABELS = {"flow_velocity": "flow velocity", "probe_velocity": "probe velocity",
@@ -79,6 +80,7 @@ class Comparison:
     failures: list[dict]
     seeds: dict[str, int]
     notices: list[str] = field(default_factory=list)
+    z_fail: float = Z_FAIL       # |z| beyond this fails, for this many values (z_fail)
 
     @property
     def systematic(self) -> bool:
@@ -106,7 +108,7 @@ class Comparison:
         return dict(study=self.study, measurements=self.measurements,
                     rows=[dict(asdict(r), direction=r.direction) for r in self.rows],
                     score=dict(chi2_per_value=self.score, values=self.n_scored,
-                               band_99=list(self.band), z_fail=Z_FAIL),
+                               band_99=list(self.band), z_fail=self.z_fail),
                     failures=self.failures, seeds=self.seeds, notices=self.notices,
                     systematic=self.systematic, agrees=self.agrees)
 
@@ -119,6 +121,20 @@ def chi2_band(n: int, probability: float = BAND_PROBABILITY) -> tuple[float, flo
         return (math.nan, math.nan)
     a = (1 - probability) / 2
     return (float(chi2.ppf(a, n) / n), float(chi2.ppf(1 - a, n) / n))
+
+
+def z_fail(n: int, family: float = FAMILY_FAIL) -> float:
+    """The |z| beyond which one of n values fails: Sidak's per-value level, so that an
+    agreeing model fails somewhere in the file with probability `family`, and never below
+    Z_FAIL. Why not a fixed 3: among 168 values an agreeing model has a |z| > 3 somewhere in
+    37% of files, and a single line beyond 3 then makes a diagnosis "unexplained" by noise
+    alone (benchmarks/diagnose_power.py measured it). 5 values: 3.09; 20: 3.48; 168: 4.01."""
+    from scipy.stats import norm
+
+    if n < 1:
+        return Z_FAIL
+    per_value = -math.expm1(math.log1p(-family) / n)         # 1 - (1 - family)^(1/n)
+    return max(Z_FAIL, float(norm.isf(per_value / 2)))
 
 
 def normal_equivalent_z(residual: float, sigma: float, n: int | None, se: float,
@@ -187,18 +203,21 @@ def compare(study, measurements: Measurements, ensembles: dict[str, list],
             case=m.case, quantity=m.quantity, probe=m.probe, time=m.time, measured=m.value,
             sigma=m.sigma, n=m.n, model=ev.mean, model_spread=ev.spread, model_se=ev.se,
             seeds_valid=ev.valid, seeds=ev.total, residual=residual, z=z,
-            agrees=z is not None and abs(z) <= Z_FAIL,
+            agrees=False,                              # set below, once n is known
             phase=_phase(m.quantity, m.time, case.scenario.observe.steady_after_s),
             height=h[0] if h else None, height_fraction=h[1] if h else None, line=m.line,
             note=note, ramp_seeds=ev.ramps, ramp=ev.ramp))
     rows.sort(key=lambda r: (-(math.inf if r.z is None else abs(r.z)), r.line))
     scored = [r.z for r in rows if r.z is not None]
     score = float(np.mean(np.square(scored))) if scored else None
+    limit = z_fail(len(scored))
+    for r in rows:
+        r.agrees = r.z is not None and abs(r.z) <= limit
     return Comparison(study=study.name, measurements=measurements.source, rows=rows,
                       score=score, n_scored=len(scored), band=chi2_band(len(scored)),
                       failures=localise(rows, heights),
                       seeds={c: len(v) for c, v in ensembles.items()},
-                      notices=list(measurements.notices))
+                      notices=list(measurements.notices), z_fail=limit)
 
 
 def _still(ramp: float) -> str:

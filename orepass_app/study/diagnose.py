@@ -242,7 +242,8 @@ def diagnose(evaluate: Callable, candidates: list[str],
     agrees = base.score is not None and base.score <= band[1] and not base_failing
     baseline = dict(score=base.score, chi2=chi2_total(base), bic=bic(base, 0),
                     evidence=-bic(base, 0) / 2, values=n, band_99=list(band),
-                    failing=sorted(base_failing))
+                    failing=sorted(base_failing), z_fail=base.z_fail,
+                    worst_z=max((abs(r.z) for r in base.rows if r.z is not None), default=None))
     partial["baseline"] = baseline
     many = _remembered(_as_batch(evaluate))
     names = [] if agrees else candidates           # nothing to explain: no fitting needed

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Sequence
 
-from .compare import Z_FAIL, Comparison
+from .compare import Comparison
 from ..effects import EffectSpec, get_effect
 
 
@@ -55,7 +55,7 @@ def _side(points: list[tuple[float, Comparison]], off: float, base: Comparison,
           band_hi: float, bound: float, log: bool) -> dict:
     """One direction away from `off`: the largest value not excluded. Between the last
     agreeing point and the first noticed one, the first of the crossings: the score through
-    the band's top, or a line's |z| through Z_FAIL."""
+    the band's top, or a line's |z| through its failing level (Comparison.z_fail)."""
     prev_x, prev = off, base
     for x, cmp in points:
         if _agrees(cmp, band_hi):
@@ -67,7 +67,7 @@ def _side(points: list[tuple[float, Comparison]], off: float, base: Comparison,
                           "the score leaves the band"))
         for r0, r1 in zip(prev.rows, cmp.rows):
             if r0.agrees and not r1.agrees and r0.z is not None and r1.z is not None:
-                found.append((_crossing(prev_x, abs(r0.z), x, abs(r1.z), Z_FAIL, log),
+                found.append((_crossing(prev_x, abs(r0.z), x, abs(r1.z), cmp.z_fail, log),
                               f"line {r1.line} fails"))
         value, why = min(found) if found else (prev_x, "the model stops agreeing")
         return dict(value=value, at_bound=False, noticed_at=x, basis=why)
