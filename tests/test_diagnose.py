@@ -19,6 +19,7 @@ from typer.testing import CliRunner
 from orepass_app import cli
 from orepass_app.study.diagnose import (GRID_POINTS, REFINE_STEPS, Candidate, _grid, diagnose,
                                         verdict)
+from orepass_app.study.compare import Z_FAIL
 from orepass_app.study.objective import MISSING_Z, chi2_total
 from orepass_app.effects import EffectSpec, Param, load_effects_module
 from orepass_app.runs.ensemble import run_study
@@ -211,7 +212,7 @@ class _Landscape:
                  "cohesion": 6.0 + abs(v.get("gamma", 0) - 0.1),
                  "grain_shape": 7.0 + abs(v.get("angularity", 0) - 0.5)}[e.name]
         row = SimpleNamespace(z=z, agrees=z < 2, line=7)
-        return SimpleNamespace(score=z * z, rows=[row], n_scored=1)
+        return SimpleNamespace(score=z * z, rows=[row], n_scored=1, z_fail=Z_FAIL)
 
 
 class _Batched(_Landscape):

@@ -21,6 +21,7 @@ from orepass_app.runs.settings import RunSettings
 from orepass_app.study import new_cases as nc
 from orepass_app.study import next_measurement as nm
 from orepass_app.tables import next_measurement_rows
+from orepass_app.study.compare import Z_FAIL
 from orepass_app.study.diagnose import diagnose
 from orepass_app.study.measurements import Measurement, Measurements
 from orepass_app.study.model_values import ensemble_value
@@ -96,7 +97,7 @@ class _Close:
         for effects, _ in models:
             s = 9.0 if not effects else {"air_drag": 3.0, "plate_friction": 3.0 +
                                          self.dbic / 2}[effects[0].name]
-            out.append(SimpleNamespace(score=s, n_scored=2, rows=[
+            out.append(SimpleNamespace(score=s, n_scored=2, z_fail=Z_FAIL, rows=[
                 SimpleNamespace(line=7, agrees=s < 4, z=math.sqrt(s)),
                 SimpleNamespace(line=8, agrees=s < 4, z=math.sqrt(s))]))
         return out
