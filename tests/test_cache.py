@@ -4,6 +4,10 @@ any change to what determines a run misses; the CLI manages it."""
 from __future__ import annotations
 
 import dataclasses
+import os
+import platform
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,6 +18,7 @@ from orepass_app import cli
 from orepass_app.effects import EffectSpec
 from orepass_app.runs.cache import RunCache, job_key
 from orepass_app.runs.ensemble import run_study
+from orepass_app.runs.float_kind import float_kind
 from orepass_app.runs.settings import RunSettings
 from orepass_app.engine.scenario import load_scenario
 from orepass_app.study.study_file import load_study
@@ -82,6 +87,31 @@ def test_any_change_misses_the_cache(tmp_path):
                 job_key(sc, 1, None, (str(USER_EFFECT),))]
     assert len({base, *variants}) == 1 + len(variants)
     assert job_key(dataclasses.replace(sc, source="/elsewhere/coarse.toml"), 1, None) == base
+
+
+def test_the_cpu_kind_is_part_of_a_runs_identity():
+    """The same run on a machine whose numpy takes other float64 loops (AVX-512 or not) has
+    other last digits: its key differs; this machine's kind is the default."""
+    sc = load_scenario("scenarios/quick/coarse.toml")
+    assert job_key(sc, 1, None) == job_key(sc, 1, None, kind=float_kind())
+    assert job_key(sc, 1, None, kind="x86_64 X86_V3") != job_key(
+        sc, 1, None, kind="x86_64 X86_V3+X86_V4+AVX512_ICL")
+
+
+def test_the_cpu_kind_is_what_numpy_dispatches_to():
+    """numpy told to leave out its widest SIMD target (as on a CPU without it) is another
+    kind; the architecture leads the name."""
+    here = float_kind()
+    assert here.split(" ")[0] == platform.machine()
+    used = here.split(" ", 1)[1]
+    if used == "baseline":
+        pytest.skip("numpy dispatches to no SIMD target here")
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=used.split("+")[-1])
+    out = subprocess.run([sys.executable, "-c", "from orepass_app.runs.float_kind import "
+                          "float_kind; print(float_kind())"], env=env, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() != here and out.stdout.startswith(platform.machine())
 
 
 def test_cache_info_and_clear(tmp_path, monkeypatch):

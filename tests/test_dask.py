@@ -35,7 +35,7 @@ def _free_port() -> int:
 
 
 class Cluster:
-    def __init__(self, workers: int = 2):
+    def __init__(self, workers: int = 2, worker_env: dict[int, dict] | None = None):
         self.port = _free_port()
         self.address = f"tcp://127.0.0.1:{self.port}"
         env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parent.parent))
@@ -46,8 +46,9 @@ class Cluster:
         self._wait_port()
         self.workers = [subprocess.Popen(
             [sys.executable, "-m", "distributed.cli.dask_worker", self.address, "--nworkers",
-             "1", "--nthreads", "1", "--dashboard-address", ":0", "--no-nanny"], **quiet)
-            for _ in range(workers)]
+             "1", "--nthreads", "1", "--dashboard-address", ":0", "--no-nanny"],
+            **{**quiet, "env": {**env, **(worker_env or {}).get(k, {})}})
+            for k in range(workers)]
         self._wait_workers(workers)
 
     def _wait_port(self, timeout: float = 30.0) -> None:
@@ -188,3 +189,29 @@ def test_sigterm_stops_a_dask_compare_and_its_tasks(tmp_path, cluster):
         while time.monotonic() < deadline and _scheduler_tasks(c):
             time.sleep(0.2)
         assert _scheduler_tasks(c) == 0, "the command's tasks stayed on the cluster"
+
+
+def test_a_cluster_of_two_cpu_kinds_is_warned_about_and_cached_apart(tmp_path):
+    """One worker with numpy's widest vector loops switched off (NPY_DISABLE_CPU_FEATURES)
+    stands in for a machine of another CPU kind: the ensemble warns that its numbers depend on
+    which worker ran a run, and its runs are cached under a kind of their own, so a local
+    study on the same cache finds none of them."""
+    from orepass_app.runs.cache import RunCache
+    from orepass_app.runs.float_kind import float_kind
+
+    used = float_kind().split(" ", 1)[1]
+    if used == "baseline":
+        pytest.skip("numpy dispatches to no SIMD target here: no second kind to make")
+    other = {1: {"NPY_DISABLE_CPU_FEATURES": used.split("+")[-1]}}
+    c = Cluster(2, worker_env=other)
+    try:
+        cache = RunCache(tmp_path / "cache")
+        with pytest.warns(UserWarning, match="2 CPU kinds"):
+            run_study(_study(tmp_path), RunSettings(executor="dask", address=c.address,
+                                                    cache=cache), seeds=2)
+    finally:
+        c.close()
+    assert cache.misses == 2
+    local = RunCache(tmp_path / "cache")
+    run_study(_study(tmp_path), RunSettings(workers=1, cache=local), seeds=2)
+    assert local.hits == 0 and local.misses == 2

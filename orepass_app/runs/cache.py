@@ -82,14 +82,17 @@ def code_digest() -> str:
 
 
 def job_key(scenario, seed: int, flow_time: float | None,
-            effect_modules: tuple[str, ...] = (), settle_from=None) -> str:
+            effect_modules: tuple[str, ...] = (), settle_from=None,
+            kind: str | None = None) -> str:
     """The hash of everything that determines a run's result; `effect_modules` are the user
     effect files of the run settings (their content counts, not their path); `settle_from`,
-    the scenario whose settled state a run is released from (engine/settled.py)."""
+    the scenario whose settled state a run is released from (engine/settled.py); `kind`, the
+    floating-point paths of the machine that runs it (float_kind.py; None: this one's)."""
     import numpy
     import pymunk
 
     from ..effects.base import inline_digest
+    from .float_kind import float_kind
 
     def plain(sc) -> dict:
         content = dataclasses.asdict(sc)
@@ -100,6 +103,7 @@ def job_key(scenario, seed: int, flow_time: float | None,
     blob = json.dumps(dict(orepass=__version__, code=code_digest(), scenario=plain(scenario),
                            **released,
                            engine=(pymunk.version, pymunk.chipmunk_version, numpy.__version__),
+                           float_kind=kind or float_kind(),
                            seed=int(seed),
                            flow_time=flow_time,
                            user_effects=sorted(_file_digest(p) for p in effect_modules),

@@ -134,11 +134,13 @@ def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
 
     cache, workers = settings.cache, settings.processes
     results: list[RunResult | None] = [None] * len(jobs)
+    kind = _executing_kind(settings)
     jobs = [j if j.settle_from is None else
-            replace(j, settle_key=job_key(j.settle_from, j.seed, None, settings.effect_modules))
+            replace(j, settle_key=job_key(j.settle_from, j.seed, None, settings.effect_modules,
+                                          kind=kind))
             for j in jobs]
-    keys = [job_key(j.scenario, j.seed, j.flow_time, settings.effect_modules, j.settle_from)
-            for j in jobs] if cache else []
+    keys = [job_key(j.scenario, j.seed, j.flow_time, settings.effect_modules, j.settle_from,
+                    kind=kind) for j in jobs] if cache else []
     todo = []
     for i, job in enumerate(jobs):
         hit = cache.get(keys[i]) if cache else None
@@ -173,6 +175,20 @@ def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
         return results
     _run_on_pools(jobs, todo, settings, finished, workers, inline)
     return results
+
+
+def _executing_kind(settings: RunSettings) -> str:
+    """The floating-point kind of the machines that will run the jobs (float_kind.py): this
+    one, or the Dask cluster's workers."""
+    from .float_kind import cluster_float_kind, float_kind
+
+    if settings.executor != "dask":
+        return float_kind()
+    client = dask_client(settings.address)
+    try:
+        return cluster_float_kind(client)
+    finally:
+        client.close()
 
 
 def _inline_or_none(workers: int, jobs: int) -> bytes | None:
