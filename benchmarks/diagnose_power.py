@@ -96,10 +96,10 @@ def _label(hidden: tuple) -> str:
         f"{e.name}:" + ",".join(f"{k}={v:g}" for k, v in e.values.items()) for e in hidden)
 
 
-def plan(part: str, draws: int, replicates: int, effects: list[str]) -> list[tuple]:
+def plan(part: str, draws: list[int], replicates: int, effects: list[str]) -> list[tuple]:
     """(part, hidden effects, draw or replicate, (parameter, value) hidden or None)."""
     if part == "false_alarms":
-        return [("false_alarms", (), d, None) for d in range(draws)]
+        return [("false_alarms", (), d, None) for d in draws]
     out = []
     for name in effects:
         key, values = STRENGTHS[name]
@@ -137,6 +137,14 @@ def report(entries: list[dict]) -> str:
                                ("new draws", [e for e in fa if e["draw"] not in old])):
                 if part:
                     lines += ["  " + x for x in _false_alarm_lines(part, name)[:1]]
+            # an old draw judged nothing_missing stays so: the new level is higher, so it
+            # fails a subset of the lines, and the score and its band are the same
+            judged = {e["draw"] for e in fa}
+            carried = [e for e in entries if e["part"] == "false_alarms"
+                       and _rule(e) == OLD_RULE and e["draw"] not in judged
+                       and e["status"] == "nothing_missing"]
+            lines += ["  " + _false_alarm_lines(fa + carried, f"all draws ({len(carried)} "
+                                                "old nothing_missing carried over)")[0]]
     det = [e for e in entries if e["part"] == "detection" and _rule(e) == RULE]
     for name in dict.fromkeys(e["effect"] for e in det):
         rows = [e for e in det if e["effect"] == name]
@@ -161,15 +169,23 @@ def _off(name: str) -> float:
     return get_effect(name).params[STRENGTHS[name][0]].off
 
 
-def plot(entries: list[dict]) -> None:
+def _complete(det: list[dict], name: str, replicates: int) -> bool:
+    """Every strength of the effect has its replicates (a curve of fewer would mislead)."""
+    return all(sum(e["effect"] == name and e["value"] == v for e in det) >= replicates
+               for v in STRENGTHS[name][1])
+
+
+def plot(entries: list[dict], replicates: int) -> None:
+    """The detection curves of the effects whose strengths all have their replicates."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     det = [e for e in entries if e["part"] == "detection" and _rule(e) == RULE]
-    names = list(dict.fromkeys(e["effect"] for e in det))
+    names = [n for n in STRENGTHS if _complete(det, n, replicates)]
     if not names:
+        print(f"no PNG yet: no effect has {replicates} replicates at each of its strengths")
         return
     fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3), squeeze=False)
     for ax, name in zip(axes[0], names):
@@ -186,7 +202,10 @@ def plot(entries: list[dict]) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", choices=("false_alarms", "detection"), default="false_alarms")
-    ap.add_argument("--draws", type=int, default=10)
+    ap.add_argument("--draws", type=int, default=10, help="false alarms: draws 0 to N-1")
+    ap.add_argument("--draw-ids", type=int, nargs="*", default=None,
+                    help="false alarms: these draws instead (e.g. the old rule's alarms, or "
+                         "new draws beyond those done)")
     ap.add_argument("--replicates", type=int, default=3)
     ap.add_argument("--effects", nargs="*", default=list(STRENGTHS))
     ap.add_argument("--seeds", type=int, default=None, help="model seeds per case "
@@ -202,8 +221,8 @@ def main() -> int:
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {(e["part"], e["hidden"], e["draw"]) for e in entries if _rule(e) == RULE}
-        for part, hidden, draw, named in plan(args.part, args.draws, args.replicates,
-                                              args.effects):
+        draws = list(range(args.draws)) if args.draw_ids is None else args.draw_ids
+        for part, hidden, draw, named in plan(args.part, draws, args.replicates, args.effects):
             label = _label(hidden)
             if (part, label, draw) in done:
                 continue
@@ -218,7 +237,7 @@ def main() -> int:
             print(f"  -> {entry['status']} {entry['diagnosed'] or ''} "
                   f"({entry['wall_s']:.0f} s)", flush=True)
             write_json(RESULTS, dict(entries=entries))
-    plot(entries)
+    plot(entries, args.replicates)
     print(report(entries))
     return 0
 

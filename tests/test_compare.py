@@ -180,6 +180,8 @@ def test_compare_cli_writes_json_and_a_readable_recording(setup, tmp_path):
     assert "score (chi-square per measured value)" in res.output
     data = json.loads((tmp_path / "compare.json").read_text())
     assert data["score"]["values"] == len(rows)
+    level = data["score"]["z_fail"]                  # the level for this many values, said
+    assert level == z_fail(len(rows)) and f"(|z| > {level:.3g})" in res.output
     assert not (tmp_path / "compare.rrd.partial").exists()
     rrd = Rrd(tmp_path / "compare.rrd")
     probes = sorted({r.probe for r in rows if r.quantity == "probe_velocity"})
