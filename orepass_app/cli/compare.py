@@ -40,7 +40,8 @@ def print_comparison(cmp, max_rows: int) -> None:
     n_fail = sum(not r.agrees for r in cmp.rows)
     out.print(f"score (chi-square per measured value): {score} over {cmp.n_scored} values "
               f"(99% band if the model agrees: {cmp.band[0]:.2f}-{cmp.band[1]:.2f}); "
-              f"{n_fail} of {len(cmp.rows)} values fail (|z| > {cmp.z_fail:.3g}); seeds per case: "
+              f"{n_fail} of {len(cmp.rows)} values fail (|z| > {cmp.z_fail:.3g}); "
+              "seeds per case: "
               + ", ".join(f"{k} {v}" for k, v in cmp.seeds.items()))
     if cmp.systematic:
         out.print("The score lies above the 99% band: the model disagrees with the data as a "

@@ -2,11 +2,12 @@
 
 Each measured value is set against the model's ensemble mean over seeds. Its uncertainty is the
 measurement's sigma and the ensemble's standard error together, so z ~ N(0, 1) when the model
-is right; a row fails beyond `z_fail(n)` for a file of n values (at least Z_FAIL). Where both variances are estimated from a few trials or seeds
-the ratio is mapped through Student's t (Welch) to the normal z of equal tail probability; an
-arching fraction is a binomial proportion whose variance follows from p, so its z stays plain. The score is chi-square per measured value (about 1 when
-the model agrees within the uncertainty; the band printed beside it is the 99% range of that
-statistic for as many values). Failing rows are grouped by case, quantity, phase (start-up or
+is right; a row fails beyond `z_fail(n)` for a file of n values (at least Z_FAIL). Where both
+variances are estimated from a few trials or seeds the ratio is mapped through Student's t
+(Welch) to the normal z of equal tail probability; an arching fraction is a binomial
+proportion whose variance follows from p, so its z stays plain. The score is chi-square per
+measured value (about 1 when the model agrees within the uncertainty; the band printed beside
+it is the 99% range of that statistic for as many values). Failing rows are grouped by case, quantity, phase (start-up or
 steady flow) and direction, and each group gets one sentence saying where in the pass it lies.
 """
 
