@@ -101,6 +101,13 @@ def test_a_candidate_that_breaks_one_rule_is_never_explained(change, reason):
     assert v["closest"] == "e" and reason in v["text"], v["text"]
 
 
+def test_a_line_still_failing_is_said_with_the_level_it_fails_beyond():
+    base = dict(score=1.5, bic=30.0, failing=[4], z_fail=4.014, values=168)
+    v = verdict(base, [_cand(leaves=[4], fixes=[])], (0.7, 1.3))
+    assert "line(s) 4 of the measurement file still fail (beyond |z| 4.01, the level for 168 " \
+           "values)" in v["text"], v["text"]
+
+
 def test_the_first_candidate_meeting_every_rule_explains_and_the_one_above_is_named():
     base = dict(score=9.0, bic=90.0, failing=[3])
     capped = _cand("a", bic=8.0, at_bound=["p"])            # best BIC, but at its bound

@@ -437,8 +437,11 @@ def _why_not(c: Candidate, baseline: dict, band: tuple[float, float]) -> str | N
     if c.score is None or c.score > band[1]:
         return f"its score {_score(c)} stays above the band (at most {band[1]:.2f})"
     if c.leaves:
+        level = baseline.get("z_fail")
+        where = (f" (beyond |z| {level:.3g}, the level for {baseline['values']} values)"
+                 if level and baseline.get("values") else "")
         return (f"line(s) {', '.join(map(str, c.leaves))} of the measurement file still "
-                f"fail")
+                f"fail{where}")
     return None
 
 
