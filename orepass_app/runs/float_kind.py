@@ -29,6 +29,7 @@ def float_kind() -> str:
 def cluster_float_kind(client) -> str:
     """The kind of a Dask cluster's workers (asked of each). Several kinds: a warning, and a
     kind of its own ("mixed: a | b"), so its runs are cached apart from either kind's."""
+    client.wait_for_workers(1)            # none yet: the runs would wait for one anyway
     kinds = sorted(set(client.run(float_kind).values()))
     if len(kinds) == 1:
         return kinds[0]
