@@ -9,6 +9,7 @@ run again in a fresh pool (`_run_on_pools`).
 from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
@@ -97,8 +98,22 @@ def dask_client(address: str):
                                           f"({type(exc).__name__}: {exc})") from None
 
 
-def _run_on_dask(jobs: Sequence[Job], todo: list[int], settings: RunSettings,
-                 finished) -> None:
+@contextmanager
+def _cluster(settings: RunSettings):
+    """The Dask client for executor "dask" (one connection for a whole run_jobs: its CPU kind
+    and its runs), else None."""
+    if settings.executor != "dask":
+        yield None
+        return
+    client = dask_client(settings.address)
+    try:
+        yield client
+    finally:
+        client.close()
+
+
+def _run_on_dask(jobs: Sequence[Job], todo: list[int], settings: RunSettings, finished,
+                 client) -> None:
     """Submit to the cluster; a task whose worker dies is rescheduled by Dask on another one
     (and `retries` covers a worker lost while reporting), each result is taken once."""
     from distributed import as_completed as dask_completed
@@ -106,18 +121,14 @@ def _run_on_dask(jobs: Sequence[Job], todo: list[int], settings: RunSettings,
     from ..effects.base import inline_blob
 
     inline = inline_blob()
-    client = dask_client(settings.address)
+    futures = {client.submit(_run_job_with_effects, jobs[i], settings.effect_modules,
+                             inline, pure=False, retries=2): i for i in todo}
     try:
-        futures = {client.submit(_run_job_with_effects, jobs[i], settings.effect_modules,
-                                 inline, pure=False, retries=2): i for i in todo}
-        try:
-            for fut in dask_completed(list(futures)):
-                finished(futures[fut], fut.result())
-        except BaseException:
-            client.cancel(list(futures))
-            raise
-    finally:
-        client.close()
+        for fut in dask_completed(list(futures)):
+            finished(futures[fut], fut.result())
+    except BaseException:
+        client.cancel(list(futures))
+        raise
 
 
 def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
@@ -130,11 +141,20 @@ def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
     ensemble keeps what it did. The executor "dask" runs them
     on the Dask distributed cluster at the settings' address instead of local processes: the
     same results, since a run depends only on its scenario and seed."""
+    with _cluster(settings) as client:
+        return _run_jobs(jobs, settings, on_done, cached, client)
+
+
+def _run_jobs(jobs: Sequence[Job], settings: RunSettings, on_done, cached, client
+              ) -> list[RunResult]:
+    """run_jobs on the settings' executor; `client`: the Dask client, or None (local)."""
     from .cache import job_key
+    from .float_kind import cluster_float_kind, float_kind
 
     cache, workers = settings.cache, settings.processes
     results: list[RunResult | None] = [None] * len(jobs)
-    kind = _executing_kind(settings)
+    # the floating-point kind of the machines that will run the jobs (float_kind.py)
+    kind = float_kind() if client is None else cluster_float_kind(client)
     jobs = [j if j.settle_from is None else
             replace(j, settle_key=job_key(j.settle_from, j.seed, None, settings.effect_modules,
                                           kind=kind))
@@ -165,8 +185,9 @@ def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
         if on_done:
             on_done(i, result)
 
-    if settings.executor == "dask" and todo:
-        _run_on_dask(jobs, todo, settings, finished)
+    if client is not None:
+        if todo:
+            _run_on_dask(jobs, todo, settings, finished, client)
         return results
     inline = _inline_or_none(workers, len(todo))
     if inline is None:
@@ -175,20 +196,6 @@ def run_jobs(jobs: Sequence[Job], settings: RunSettings = RunSettings(),
         return results
     _run_on_pools(jobs, todo, settings, finished, workers, inline)
     return results
-
-
-def _executing_kind(settings: RunSettings) -> str:
-    """The floating-point kind of the machines that will run the jobs (float_kind.py): this
-    one, or the Dask cluster's workers."""
-    from .float_kind import cluster_float_kind, float_kind
-
-    if settings.executor != "dask":
-        return float_kind()
-    client = dask_client(settings.address)
-    try:
-        return cluster_float_kind(client)
-    finally:
-        client.close()
 
 
 def _inline_or_none(workers: int, jobs: int) -> bytes | None:
