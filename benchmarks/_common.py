@@ -176,6 +176,22 @@ def _clean(o):
     return o
 
 
+def screening_record(result: dict, hidden: str | None) -> dict | None:
+    """What a diagnosis's screening did (None without one): the kept candidates, the order by
+    BIC there and, with an effect hidden, its place, distance and whether it was kept (the
+    check that screening never drops the true effect)."""
+    if not result.get("screening"):
+        return None
+    scr = result["screening"]["candidates"]
+    out = dict(seeds=result["screening"]["seeds"], kept=[c["effect"] for c in scr if c["kept"]],
+               order=[(c["effect"], c["dbic"]) for c in scr])
+    if hidden:
+        place = [c["effect"] for c in scr].index(hidden)
+        out.update(true_place=place + 1, true_dbic=scr[place]["dbic"],
+                   true_kept=scr[place]["kept"])
+    return out
+
+
 def read_entries(path: Path) -> list[dict]:
     """A resumable benchmark's entries so far (none if it has not run)."""
     return json.loads(path.read_text())["entries"] if path.exists() else []

@@ -47,7 +47,7 @@ from orepass_app.study.study_file import load_study  # noqa: E402
 from orepass_app.study.synth import TRUTH_FIRST_SEED, synthesize  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from _common import machine_info, write_json  # noqa: E402
+from _common import machine_info, screening_record, write_json  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "diagnose_confusion.json"
 DEFAULT_HIDDEN = ["none", "plate_friction:mu_p=0.01", "wall_friction:scale=0.6",
@@ -82,15 +82,9 @@ def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
         true_name, true_values = effects[0].name, effects[0].values
         if v["effect"] == true_name:
             entry["recovery_error"] = {k: v["params"][k] / x - 1 for k, x in true_values.items()}
-    if result.get("screening"):
-        scr = result["screening"]["candidates"]
-        entry["screening"] = dict(seeds=result["screening"]["seeds"],
-                                  kept=[c["effect"] for c in scr if c["kept"]],
-                                  order=[(c["effect"], c["dbic"]) for c in scr])
-        if effects:
-            place = [c["effect"] for c in scr].index(effects[0].name)
-            entry["screening"].update(true_place=place + 1, true_dbic=scr[place]["dbic"],
-                                      true_kept=scr[place]["kept"])
+    record = screening_record(result, effects[0].name if effects else None)
+    if record:
+        entry["screening"] = record
     return entry
 
 

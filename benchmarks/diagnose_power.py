@@ -11,12 +11,20 @@ and skipped when there):
 - detection: each effect hidden at three strengths, several replicates each; "found" means
   the verdict names the hidden effect. The smallest strength found in at least 80% of the
   replicates is reported per effect, and the rates go to a PNG.
+- screening: every detection entry whose candidates were fitted, diagnosed again with
+  screening (diagnose --screen) on the same data: whether the screening kept the hidden
+  effect, whether the verdict is the same, and the runs each costs from a cold cache. Nearly
+  free through the run cache (the screening's seeds are the first of the full ensemble), so
+  it checks screening on every strength the detection part ran (results in
+  diagnose_power_screened.json).
 
 The model's runs do not depend on the measurements, so through the run cache the entries
 share them; a draw costs its truth runs (and, in detection or with --fit-alarms, the fits).
 
     python benchmarks/diagnose_power.py --part false_alarms --draws 10
     python benchmarks/diagnose_power.py --part detection --replicates 3
+    python benchmarks/diagnose_power.py --part screening
+    python benchmarks/diagnose_power.py --part detection --screen-check   # both as it goes
     python benchmarks/diagnose_power.py --report
 """
 
@@ -35,7 +43,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from _common import read_entries, write_json  # noqa: E402
+from _common import read_entries, screening_record, write_json  # noqa: E402
 from orepass_app.effects import EffectSpec, default_candidates  # noqa: E402
 from orepass_app.runs.cache import RunCache  # noqa: E402
 from orepass_app.runs.ensemble import run_study  # noqa: E402
@@ -49,6 +57,7 @@ from orepass_app.study.synth import TRUTH_FIRST_SEED, synthesize  # noqa: E402
 from orepass_app.validation.clogging import wilson_interval  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "diagnose_power.json"
+SCREENED = ROOT / "benchmarks" / "results" / "diagnose_power_screened.json"
 PNG = ROOT / "docs" / "validation" / "diagnose_power.png"
 # three strengths per effect, about a factor 2 apart, from about the detection limit at 5%
 # noise (README "What the data could miss") upwards, inside the bounds (a fit at a bound is
@@ -70,10 +79,12 @@ def _rule(entry: dict) -> str:
 
 
 def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
-             truth_seeds: int, workers: int, fit: bool = True) -> dict:
+             truth_seeds: int, workers: int, fit: bool = True,
+             screen: bool = False) -> dict:
     """One synth + diagnose. `fit` False: no candidate is fitted, so a baseline that fails
     ends "unexplained" at once; whether a draw is an alarm is decided by the baseline alone
-    (nothing_missing or not), so the false-alarm rate needs no fits."""
+    (nothing_missing or not), so the false-alarm rate needs no fits. `screen`: diagnose
+    --screen (the entry then records the screening)."""
     t0 = time.perf_counter()
     truth = dataclasses.replace(study.with_effects(hidden) if hidden else study,
                                 first_seed=TRUTH_FIRST_SEED + 1000 * draw)
@@ -82,13 +93,17 @@ def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
                       rng=np.random.default_rng(draw))
     ev = Evaluator(study, Measurements(f"draw {draw}", tuple(rows)), settings, seeds=seeds)
     result = diagnose(ev, default_candidates() if fit else [], limits="none",
-                      progress=lambda s: print(f"    {s}", flush=True))
+                      progress=lambda s: print(f"    {s}", flush=True), screen=screen)
     v = result["verdict"]
-    return dict(status=v["status"], diagnosed=v["effect"], params=v["params"], text=v["text"],
-                baseline_score=result["baseline"]["score"],
-                failing=result["baseline"]["failing"], runs=ev.runs,
-                worst_z=result["baseline"]["worst_z"], z_fail=result["baseline"]["z_fail"],
-                wall_s=time.perf_counter() - t0)
+    out = dict(status=v["status"], diagnosed=v["effect"], params=v["params"], text=v["text"],
+               baseline_score=result["baseline"]["score"],
+               failing=result["baseline"]["failing"], runs=ev.runs,
+               worst_z=result["baseline"]["worst_z"], z_fail=result["baseline"]["z_fail"],
+               wall_s=time.perf_counter() - t0)
+    record = screening_record(result, hidden[0].name if hidden else None)
+    if record:
+        out["screening"] = record
+    return out
 
 
 def _label(hidden: tuple) -> str:
@@ -163,6 +178,46 @@ def report(entries: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def screening_plan(entries: list[dict]) -> list[dict]:
+    """The detection entries of the current rule whose candidates were fitted (a baseline
+    inside the band fits none, so a screening could not change its verdict)."""
+    return [e for e in entries if e["part"] == "detection" and _rule(e) == RULE
+            and e["status"] != "nothing_missing"]
+
+
+def screening_check(study, entry: dict, args) -> dict:
+    """`entry`'s draw diagnosed again with screening, beside what the full fit said."""
+    hidden = (EffectSpec.of(entry["effect"], {entry["param"]: entry["value"]}),)
+    got = one_draw(study, hidden, entry["draw"], entry["noise"], args.seeds, args.truth_seeds,
+                   args.workers, screen=True)
+    same = (got["status"], got["diagnosed"], got["params"]) == \
+        (entry["status"], entry["diagnosed"], entry["params"])
+    return dict(hidden=entry["hidden"], draw=entry["draw"], effect=entry["effect"],
+                value=entry["value"], same_verdict=same,
+                full=dict(status=entry["status"], diagnosed=entry["diagnosed"],
+                          params=entry["params"], runs=entry["runs"]), **got)
+
+
+def screening_report(checks: list[dict]) -> str:
+    if not checks:
+        return "screening: no entry checked yet"
+    kept = [c for c in checks if c["screening"]["true_kept"]]
+    same = [c for c in checks if c["same_verdict"]]
+    full, screened = sum(c["full"]["runs"] for c in checks), sum(c["runs"] for c in checks)
+    lines = [f"screening kept the hidden effect in {len(kept)} of {len(checks)} fitted "
+             f"detection entries (its place there: "
+             f"{', '.join(str(c['screening']['true_place']) for c in checks)}); the verdict was "
+             f"the same in {len(same)}; runs from a cold cache {screened} against {full} "
+             f"without screening ({screened / full:.2f}x)"]
+    for c in checks:
+        if not c["same_verdict"] or not c["screening"]["true_kept"]:
+            lines.append(f"    {c['hidden']} draw {c['draw']}: full {c['full']['status']} "
+                         f"{c['full']['diagnosed'] or ''}, screened {c['status']} "
+                         f"{c['diagnosed'] or ''} (hidden effect {c['screening']['true_place']}"
+                         f"., dBIC {c['screening']['true_dbic']:+.1f})")
+    return "\n".join(lines)
+
+
 def _off(name: str) -> float:
     from orepass_app.effects import get_effect
 
@@ -201,7 +256,8 @@ def plot(entries: list[dict], replicates: int) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", choices=("false_alarms", "detection"), default="false_alarms")
+    ap.add_argument("--part", choices=("false_alarms", "detection", "screening"),
+                    default="false_alarms")
     ap.add_argument("--draws", type=int, default=10, help="false alarms: draws 0 to N-1")
     ap.add_argument("--draw-ids", type=int, nargs="*", default=None,
                     help="false alarms: these draws instead (e.g. the old rule's alarms, or "
@@ -215,9 +271,25 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--fit-alarms", action="store_true", help="false alarms: fit every "
                     "candidate where the baseline fails, to see what the alarm would name")
+    ap.add_argument("--screen-check", action="store_true", help="detection: diagnose each "
+                    "fitted entry again with screening (the screening part, while its runs "
+                    "are in the cache)")
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
-    entries = read_entries(RESULTS)
+    entries, checks = read_entries(RESULTS), read_entries(SCREENED)
+    if args.part == "screening" and not args.report:
+        study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
+        done = {(c["hidden"], c["draw"]) for c in checks}
+        for entry in screening_plan(entries):
+            if (entry["hidden"], entry["draw"]) in done:
+                continue
+            print(f"screening: hidden {entry['hidden']}, draw {entry['draw']}", flush=True)
+            checks.append(screening_check(study, entry, args))
+            print(f"  -> {checks[-1]['status']} {checks[-1]['diagnosed'] or ''}, same verdict: "
+                  f"{checks[-1]['same_verdict']} ({checks[-1]['wall_s']:.0f} s)", flush=True)
+            write_json(SCREENED, dict(entries=checks))
+        print(screening_report(checks))
+        return 0
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {(e["part"], e["hidden"], e["draw"]) for e in entries if _rule(e) == RULE}
@@ -237,8 +309,13 @@ def main() -> int:
             print(f"  -> {entry['status']} {entry['diagnosed'] or ''} "
                   f"({entry['wall_s']:.0f} s)", flush=True)
             write_json(RESULTS, dict(entries=entries))
+            if args.screen_check and screening_plan([entry]):
+                # right after the full fit its runs are all in the cache: nearly free
+                checks.append(screening_check(study, entry, args))
+                write_json(SCREENED, dict(entries=checks))
     plot(entries, args.replicates)
     print(report(entries))
+    print(screening_report(checks))
     return 0
 
 

@@ -125,7 +125,7 @@ def test_cache_info_and_clear(tmp_path, monkeypatch):
 
 
 def test_a_run_that_fails_for_physics_is_reported_and_the_rest_goes_on(tmp_path, monkeypatch):
-    from orepass_app.runs import executors as runner
+    from orepass_app.runs import job as runner
     from orepass_app.errors import PhysicsError
 
     real = runner.run

@@ -57,7 +57,7 @@ _CODE_DIGEST: list[str] = []
 # (errors, paths, TOML, the shipped scenarios' folder) and the job runner. Not the CLI, the
 # study layer, the recordings or the docs: an edit there must not throw away every cached run.
 RESULT_CODE = ("engine", "effects", "errors.py", "paths.py", "tomlfile.py", "shipped.py",
-               "__init__.py", "runs/executors.py")
+               "__init__.py", "runs/job.py")
 
 
 def result_code_files() -> list[Path]:

@@ -10,23 +10,13 @@ from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Callable, Sequence
 
-from ..engine.simulation import RunResult, run
+from ..engine.simulation import RunResult
 from . import interrupts
+from .job import FailedRun, Job, run_job, run_job_with_effects
 from .settings import RunSettings
-
-
-@dataclass(frozen=True)
-class Job:
-    scenario: object          # a Scenario
-    seed: int
-    flow_time: float | None = None
-    # released from the settled state of this Scenario (same seed) instead of settling its
-    # own (engine/settled.py); settle_key: that settle's run key, set by run_jobs
-    settle_from: object = None
-    settle_key: str | None = None
 
 
 def _init_worker(paths: tuple[str, ...], inline: bytes = b"") -> None:
@@ -44,42 +34,6 @@ def _init_worker(paths: tuple[str, ...], inline: bytes = b"") -> None:
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     load_effect_modules(paths)
     register_inline(inline)
-
-
-@dataclass(frozen=True)
-class FailedRun:
-    """A run that left the valid range (tunnelling, blow-up): reported, never averaged."""
-
-    scenario: str
-    seed: int
-    error: str
-    complete: bool = False
-
-
-def _run_job(job: Job) -> RunResult | FailedRun:
-    """One run; a PhysicsError becomes a FailedRun, so the rest of the study goes on."""
-    from ..errors import PhysicsError
-
-    try:
-        if job.settle_from is not None:
-            from ..engine.settled import run_released
-
-            return run_released(job.scenario, job.seed, job.settle_from, job.settle_key,
-                                job.flow_time)
-        return run(job.scenario, job.seed, flow_time=job.flow_time)
-    except PhysicsError as exc:
-        return FailedRun(job.scenario.name, job.seed, str(exc))
-
-
-def _run_job_with_effects(job: Job, modules: tuple[str, ...], inline: bytes = b"") -> RunResult:
-    """A job on a Dask worker: register the user effect files (same paths there) and the
-    `__main__` effects (by value) first."""
-    from ..effects import load_effect_modules
-    from ..effects.base import register_inline
-
-    load_effect_modules(modules)
-    register_inline(inline)
-    return _run_job(job)
 
 
 def dask_client(address: str):
@@ -121,7 +75,7 @@ def _run_on_dask(jobs: Sequence[Job], todo: list[int], settings: RunSettings, fi
     from ..effects.base import inline_blob
 
     inline = inline_blob()
-    futures = {client.submit(_run_job_with_effects, jobs[i], settings.effect_modules,
+    futures = {client.submit(run_job_with_effects, jobs[i], settings.effect_modules,
                              inline, pure=False, retries=2): i for i in todo}
     try:
         for fut in dask_completed(list(futures)):
@@ -192,7 +146,7 @@ def _run_jobs(jobs: Sequence[Job], settings: RunSettings, on_done, cached, clien
     inline = _inline_or_none(workers, len(todo))
     if inline is None:
         for i in todo:
-            finished(i, _run_job(jobs[i]))
+            finished(i, run_job(jobs[i]))
         return results
     _run_on_pools(jobs, todo, settings, finished, workers, inline)
     return results
@@ -247,7 +201,7 @@ def _run_pool(jobs: Sequence[Job], todo: list[int], settings: RunSettings, finis
                                initargs=(settings.effect_modules, inline), mp_context=context)
     done: set[int] = set()
     try:
-        futures = {pool.submit(_run_job, jobs[i]): i
+        futures = {pool.submit(run_job, jobs[i]): i
                    for i in sorted(todo, key=lambda i: -_expected_cost(jobs[i]))}
         for fut in as_completed(futures):
             try:
