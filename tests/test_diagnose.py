@@ -110,11 +110,30 @@ def test_a_line_still_failing_is_said_with_the_level_it_fails_beyond():
 
 def test_the_first_candidate_meeting_every_rule_explains_and_the_one_above_is_named():
     base = dict(score=9.0, bic=90.0, failing=[3])
-    capped = _cand("a", bic=8.0, at_bound=["p"])            # best BIC, but at its bound
-    inside = _cand("b", bic=12.0)
+    capped = _cand("a", bic=10.5, at_bound=["p"])           # best BIC, but at its bound
+    inside = _cand("b", bic=12.0)                           # ... and within 2 of it
     v = verdict(base, [capped, inside], (0.7, 1.3))
     assert v["status"] == "explained" and v["effect"] == "b", v
     assert "a (it needs more than its physical bounds allow" in v["text"]
+    leaving = _cand("c", bic=8.0, leaves=[3], fixes=[])     # better, but a line still fails
+    v = verdict(base, [leaving, inside], (0.7, 1.3))
+    assert v["status"] == "explained" and v["effect"] == "b", v
+
+
+def test_a_candidate_far_behind_one_at_its_bound_is_no_explanation():
+    """Cohesion hidden at 0.27 N/m (bound 0.3) was fitted at its bound, 35 BIC ahead of grain
+    shape, whose fit met every rule: naming grain shape would be a wrong explanation."""
+    base = dict(score=1.86, bic=343.0, failing=[100])
+    capped = _cand("cohesion", params={"gamma": 0.3}, bic=111.9, at_bound=["gamma"],
+                   score=0.62, fixes=[100])
+    inside = _cand("grain_shape", params={"angularity": 0.4}, bic=146.6, score=0.82,
+                   fixes=[100])
+    v = verdict(base, [capped, inside], (0.75, 1.3))
+    assert v["status"] == "unexplained" and v["effect"] is None, v
+    assert v["closest"] == "cohesion" and v["within_bounds"] == "grain_shape", v
+    assert "cohesion fits best (gamma = 0.3, score 0.62) but needs more than its physical " \
+           "bounds allow (gamma at the bound)" in v["text"], v["text"]
+    assert "grain_shape with angularity = 0.4 (score 0.82), is 34.7 BIC behind" in v["text"]
 
 
 def test_a_fit_at_the_far_bound_is_flagged_and_one_inside_is_not():

@@ -450,7 +450,11 @@ def verdict(baseline: dict, ranked: list[Candidate], band: tuple[float, float]) 
     (noise alone moves a fit by less: Kass & Raftery's "positive" evidence), a score inside
     the band, every failing line fixed, and no parameter at its physical bound. The first
     candidate in BIC order that meets them all is the explanation; one ranked above it that
-    does not is named with its reason."""
+    does not is named with its reason. But where one ranked above it sits at its physical
+    bound and beats it by BIC_MARGIN or more, the data ask for that effect beyond its bounds
+    (or for something else), and the best of the rest is no explanation: "unexplained",
+    naming both (measured: cohesion hidden at 0.2-0.27 N/m, fitted at its bound 0.3 and
+    22-35 BIC ahead, had left grain shape "explained")."""
     within = baseline["score"] is not None and baseline["score"] <= band[1] \
         and not baseline["failing"]
     if within:
@@ -472,6 +476,17 @@ def verdict(baseline: dict, ranked: list[Candidate], band: tuple[float, float]) 
                          f"something outside the library is missing.")
     best = fit[0]
     values = _values(best)
+    capped = [c for c in ranked if c.at_bound and c.bic <= best.bic - BIC_MARGIN]
+    if capped:
+        top = capped[0]
+        return dict(status="unexplained", effect=None, params={}, closest=top.effect,
+                    at_bound=top.at_bound, within_bounds=best.effect, indistinguishable=[],
+                    text=f"No candidate explains the measurements within its physical bounds: "
+                         f"{top.effect} fits best ({_values(top)}, score {_score(top)}) but "
+                         f"{why[top.effect][3:]}; the best inside its bounds, {best.effect} "
+                         f"with {values} (score {_score(best)}), is {best.bic - top.bic:.1f} "
+                         f"BIC behind it, too far to be the explanation. {top.effect} beyond "
+                         f"its bounds, or something outside the library, is missing.")
     if best.kind == "parameter":
         text = (f"Nothing is missing, a value is off: {best.effect} with {values} "
                 f"(score {baseline['score']:.2f} -> {best.score:.2f}).")
