@@ -177,7 +177,8 @@ def diagnose(study: str | Path | Study, measurements=None, candidates: list[str]
     candidate after a nothing_missing verdict for the largest value the data could miss,
     "all" also the others beside an explanation, "none" never. `screen`: with more than two
     candidates, a first look on half the seeds, then the full fit of the front-runners only
-    (default False, every candidate in full, until the confusion benchmark has checked it).
+    (default False, every candidate in full: it dropped the hidden effect in 2 of 17
+    diagnoses of the detection benchmark).
     `reuse_settle`: models whose added effects leave a settled bed as it is (air drag) are
     released from the baseline's settled state instead of settling their own; each fitted
     candidate is evaluated again by the full path for the verdict. `new_cases`: where the

@@ -88,8 +88,8 @@ def diagnose_cmd(
                                 "candidates, first a coarse grid of each on half the seeds, "
                                 "then the full fit of the front-runners only (those within 10 "
                                 "of the best BIC, at least two). Off by default (every one "
-                                "fitted in full) until the confusion benchmark shows it never "
-                                "drops the hidden effect."),
+                                "fitted in full): on the detection benchmark it dropped the "
+                                "hidden effect in 2 of 17 diagnoses."),
     reuse_settle: bool = typer.Option(False, "--reuse-settle/--settle-each", help="A flag: "
                                       "models whose added effects leave a settled bed as it "
                                       "is (air drag) are released from the baseline's settled "

@@ -16,8 +16,9 @@ something outside the library is missing). A candidate that is a value rather th
 "nothing is missing, a value is off"; one that is a solver artefact (local_damping, offered
 only when asked for) as "matched only numerically".
 
-Screening (`screen=True`, more than SCREEN_KEEP candidates; off by default until the confusion
-benchmark shows it never drops the hidden effect): first every candidate's coarse grid on half the
+Screening (`screen=True`, more than SCREEN_KEEP candidates; off by default: on the detection
+benchmark, benchmarks/diagnose_power.py --screen-check, it dropped the hidden effect in 2 of 17
+diagnoses): first every candidate's coarse grid on half the
 seeds (Evaluator.screening; at least 2 seeds per case), then the full search only for the
 front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate within
 SCREEN_DBIC of the best. A candidate that far behind on its own grid would need its
