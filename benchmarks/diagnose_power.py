@@ -17,6 +17,9 @@ and skipped when there):
   free through the run cache (the screening's seeds are the first of the full ensemble), so
   it checks screening on every strength the detection part ran (results in
   diagnose_power_screened.json).
+- grids: for the same entries, the hidden effect's place when every candidate is judged by
+  its coarse grid's best point, at the full seeds and at the screening's half (what any
+  grid screening could see; diagnose_power_grids.json).
 
 The model's runs do not depend on the measurements, so through the run cache the entries
 share them; a draw costs its truth runs (and, in detection or with --fit-alarms, the fits).
@@ -25,6 +28,7 @@ share them; a draw costs its truth runs (and, in detection or with --fit-alarms,
     python benchmarks/diagnose_power.py --part detection --replicates 3
     python benchmarks/diagnose_power.py --part screening
     python benchmarks/diagnose_power.py --part detection --screen-check   # both as it goes
+    python benchmarks/diagnose_power.py --part grids   # the hidden effect's place on the grids
     python benchmarks/diagnose_power.py --report
 """
 
@@ -58,6 +62,7 @@ from orepass_app.validation.clogging import wilson_interval  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results" / "diagnose_power.json"
 SCREENED = ROOT / "benchmarks" / "results" / "diagnose_power_screened.json"
+GRIDS = ROOT / "benchmarks" / "results" / "diagnose_power_grids.json"
 PNG = ROOT / "docs" / "validation" / "diagnose_power.png"
 # three strengths per effect, about a factor 2 apart, from about the detection limit at 5%
 # noise (README "What the data could miss") upwards, inside the bounds (a fit at a bound is
@@ -78,6 +83,18 @@ def _rule(entry: dict) -> str:
     return entry.get("rule", OLD_RULE)
 
 
+def draw_evaluator(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
+                   truth_seeds: int, workers: int) -> Evaluator:
+    """The model against one draw's synthetic data: truth seeds TRUTH_FIRST_SEED + 1000 x
+    draw, noise seeded by the draw, the model's runs through the run cache."""
+    truth = dataclasses.replace(study.with_effects(hidden) if hidden else study,
+                                first_seed=TRUTH_FIRST_SEED + 1000 * draw)
+    settings = RunSettings(workers=workers, cache=RunCache())
+    rows = synthesize(study, run_study(truth, settings, seeds=truth_seeds), noise=noise,
+                      rng=np.random.default_rng(draw))
+    return Evaluator(study, Measurements(f"draw {draw}", tuple(rows)), settings, seeds=seeds)
+
+
 def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
              truth_seeds: int, workers: int, fit: bool = True,
              screen: bool = False) -> dict:
@@ -86,12 +103,7 @@ def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
     (nothing_missing or not), so the false-alarm rate needs no fits. `screen`: diagnose
     --screen (the entry then records the screening)."""
     t0 = time.perf_counter()
-    truth = dataclasses.replace(study.with_effects(hidden) if hidden else study,
-                                first_seed=TRUTH_FIRST_SEED + 1000 * draw)
-    settings = RunSettings(workers=workers, cache=RunCache())
-    rows = synthesize(study, run_study(truth, settings, seeds=truth_seeds), noise=noise,
-                      rng=np.random.default_rng(draw))
-    ev = Evaluator(study, Measurements(f"draw {draw}", tuple(rows)), settings, seeds=seeds)
+    ev = draw_evaluator(study, hidden, draw, noise, seeds, truth_seeds, workers)
     result = diagnose(ev, default_candidates() if fit else [], limits="none",
                       progress=lambda s: print(f"    {s}", flush=True), screen=screen)
     v = result["verdict"]
@@ -198,6 +210,43 @@ def screening_check(study, entry: dict, args) -> dict:
                           params=entry["params"], runs=entry["runs"]), **got)
 
 
+def grid_ranking(study, entry: dict, args) -> dict:
+    """Where the hidden effect ranks on the candidates' coarse grids (the best grid point's
+    BIC), at the full seeds and at the screening's half: whether a grid can screen at all."""
+    from orepass_app.effects import get_effect
+    from orepass_app.study.diagnose import grid_models
+    from orepass_app.study.objective import bic
+
+    hidden = (EffectSpec.of(entry["effect"], {entry["param"]: entry["value"]}),)
+    ev = draw_evaluator(study, hidden, entry["draw"], entry["noise"], args.seeds,
+                        args.truth_seeds, args.workers)
+    models, owner = grid_models(default_candidates())
+    out = dict(hidden=entry["hidden"], draw=entry["draw"], effect=entry["effect"])
+    for label, view in (("full", ev), ("half", ev.screening())):
+        best: dict[str, float] = {}
+        for name, cmp in zip(owner, view.many(models)):
+            best[name] = min(best.get(name, float("inf")),
+                             bic(cmp, len(get_effect(name).params)))
+        order = sorted(best, key=best.get)
+        out[label] = dict(place=order.index(entry["effect"]) + 1,
+                          dbic=best[entry["effect"]] - best[order[0]],
+                          order=[(n, best[n] - best[order[0]]) for n in order])
+    return out
+
+
+def grid_report(ranks: list[dict]) -> str:
+    if not ranks:
+        return "grid ranking: no entry yet"
+    lines = []
+    for label in ("full", "half"):
+        places = [r[label]["place"] for r in ranks]
+        lines.append(f"on the coarse grids at the {label} seeds the hidden effect came first in "
+                     f"{places.count(1)} of {len(ranks)} entries (places: "
+                     f"{', '.join(map(str, places))}; largest distance behind the best "
+                     f"{max(r[label]['dbic'] for r in ranks):.1f} BIC)")
+    return "\n".join(lines)
+
+
 def screening_report(checks: list[dict]) -> str:
     if not checks:
         return "screening: no entry checked yet"
@@ -256,7 +305,7 @@ def plot(entries: list[dict], replicates: int) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", choices=("false_alarms", "detection", "screening"),
+    ap.add_argument("--part", choices=("false_alarms", "detection", "screening", "grids"),
                     default="false_alarms")
     ap.add_argument("--draws", type=int, default=10, help="false alarms: draws 0 to N-1")
     ap.add_argument("--draw-ids", type=int, nargs="*", default=None,
@@ -276,7 +325,17 @@ def main() -> int:
                     "are in the cache)")
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
-    entries, checks = read_entries(RESULTS), read_entries(SCREENED)
+    entries, checks, ranks = read_entries(RESULTS), read_entries(SCREENED), read_entries(GRIDS)
+    if args.part == "grids" and not args.report:
+        study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
+        done = {(r["hidden"], r["draw"]) for r in ranks}
+        for entry in screening_plan(entries):
+            if (entry["hidden"], entry["draw"]) not in done:
+                print(f"grids: hidden {entry['hidden']}, draw {entry['draw']}", flush=True)
+                ranks.append(grid_ranking(study, entry, args))
+                write_json(GRIDS, dict(entries=ranks))
+        print(grid_report(ranks))
+        return 0
     if args.part == "screening" and not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {(c["hidden"], c["draw"]) for c in checks}
@@ -316,6 +375,7 @@ def main() -> int:
     plot(entries, args.replicates)
     print(report(entries))
     print(screening_report(checks))
+    print(grid_report(ranks))
     return 0
 
 

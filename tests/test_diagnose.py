@@ -131,7 +131,7 @@ def test_a_candidate_far_behind_one_at_its_bound_is_no_explanation():
     v = verdict(base, [capped, inside], (0.75, 1.3))
     assert v["status"] == "unexplained" and v["effect"] is None, v
     assert v["closest"] == "cohesion" and v["within_bounds"] == "grain_shape", v
-    assert "cohesion fits best (gamma = 0.3, score 0.62) but needs more than its physical " \
+    assert "cohesion fits better (gamma = 0.3, score 0.62) but needs more than its physical " \
            "bounds allow (gamma at the bound)" in v["text"], v["text"]
     assert "grain_shape with angularity = 0.4 (score 0.82), is 34.7 BIC behind" in v["text"]
 

@@ -300,14 +300,9 @@ def _remembered(many: Callable) -> Callable:
     return ask
 
 
-def screen_candidates(names: list[str], evaluate, many: Callable,
-                      progress: Callable[[str], None] | None = None) -> tuple[list, dict]:
-    """The front-runners (module doc) and the screening's record: each candidate's best grid
-    point, its score and BIC at the screening's seeds, kept or not. On half the seeds where
-    the evaluator offers it (`screening()`), else on all of them (then the full search's grid
-    is already known)."""
-    cheap = getattr(evaluate, "screening", lambda: None)()
-    ask = many if cheap is None else _remembered(_as_batch(cheap))
+def grid_models(names: list[str]) -> tuple[list, list[str]]:
+    """Every candidate's coarse grid (the first points its search asks for) as models for
+    `Evaluator.many`, and the candidate each belongs to."""
     models, owner = [], []
     for n in names:
         cls = get_effect(n)
@@ -316,6 +311,18 @@ def screen_candidates(names: list[str], evaluate, many: Callable,
             for x in _grid(p, GRID_POINTS):
                 models.append(((EffectSpec.of(n, {**off, key: x}),), None))
                 owner.append(n)
+    return models, owner
+
+
+def screen_candidates(names: list[str], evaluate, many: Callable,
+                      progress: Callable[[str], None] | None = None) -> tuple[list, dict]:
+    """The front-runners (module doc) and the screening's record: each candidate's best grid
+    point, its score and BIC at the screening's seeds, kept or not. On half the seeds where
+    the evaluator offers it (`screening()`), else on all of them (then the full search's grid
+    is already known)."""
+    cheap = getattr(evaluate, "screening", lambda: None)()
+    ask = many if cheap is None else _remembered(_as_batch(cheap))
+    models, owner = grid_models(names)
     cmps = ask(models)
     seeds = None if cheap is None else cheap.seeds
     best: dict[str, tuple] = {}
@@ -483,8 +490,9 @@ def verdict(baseline: dict, ranked: list[Candidate], band: tuple[float, float]) 
         return dict(status="unexplained", effect=None, params={}, closest=top.effect,
                     at_bound=top.at_bound, within_bounds=best.effect, indistinguishable=[],
                     text=f"No candidate explains the measurements within its physical bounds: "
-                         f"{top.effect} fits best ({_values(top)}, score {_score(top)}) but "
-                         f"{why[top.effect][3:]}; the best inside its bounds, {best.effect} "
+                         f"{top.effect} fits better ({_values(top)}, score {_score(top)}) "
+                         f"but {why[top.effect].removeprefix('it ')}; the best inside its "
+                         f"bounds, {best.effect} "
                          f"with {values} (score {_score(best)}), is {best.bic - top.bic:.1f} "
                          f"BIC behind it, too far to be the explanation. {top.effect} beyond "
                          f"its bounds, or something outside the library, is missing.")
