@@ -190,20 +190,37 @@ def report(entries: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def screening_plan(entries: list[dict]) -> list[dict]:
+def fitted_entries(entries: list[dict]) -> list[dict]:
     """The detection entries of the current rule whose candidates were fitted (a baseline
     inside the band fits none, so a screening could not change its verdict)."""
     return [e for e in entries if e["part"] == "detection" and _rule(e) == RULE
             and e["status"] != "nothing_missing"]
 
 
+def _hidden(entry: dict) -> tuple:
+    return (EffectSpec.of(entry["effect"], {entry["param"]: entry["value"]}),)
+
+
+def replay_fitted(entries: list[dict], done: list[dict], path: Path, one, label: str) -> None:
+    """`one(study, entry)` for every fitted detection entry not in `done` yet, appended to
+    `done` and written to `path` as each finishes (resumable)."""
+    study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
+    have = {(d["hidden"], d["draw"]) for d in done}
+    for entry in fitted_entries(entries):
+        if (entry["hidden"], entry["draw"]) not in have:
+            print(f"{label}: hidden {entry['hidden']}, draw {entry['draw']}", flush=True)
+            done.append(one(study, entry))
+            write_json(path, dict(entries=done))
+
+
 def screening_check(study, entry: dict, args) -> dict:
     """`entry`'s draw diagnosed again with screening, beside what the full fit said."""
-    hidden = (EffectSpec.of(entry["effect"], {entry["param"]: entry["value"]}),)
-    got = one_draw(study, hidden, entry["draw"], entry["noise"], args.seeds, args.truth_seeds,
-                   args.workers, screen=True)
+    got = one_draw(study, _hidden(entry), entry["draw"], entry["noise"], args.seeds,
+                   args.truth_seeds, args.workers, screen=True)
     same = (got["status"], got["diagnosed"], got["params"]) == \
         (entry["status"], entry["diagnosed"], entry["params"])
+    print(f"  -> {got['status']} {got['diagnosed'] or ''}, same verdict: {same} "
+          f"({got['wall_s']:.0f} s)", flush=True)
     return dict(hidden=entry["hidden"], draw=entry["draw"], effect=entry["effect"],
                 value=entry["value"], same_verdict=same,
                 full=dict(status=entry["status"], diagnosed=entry["diagnosed"],
@@ -213,20 +230,14 @@ def screening_check(study, entry: dict, args) -> dict:
 def grid_ranking(study, entry: dict, args) -> dict:
     """Where the hidden effect ranks on the candidates' coarse grids (the best grid point's
     BIC), at the full seeds and at the screening's half: whether a grid can screen at all."""
-    from orepass_app.effects import get_effect
-    from orepass_app.study.diagnose import grid_models
-    from orepass_app.study.objective import bic
+    from orepass_app.study.diagnose import grid_best, grid_models
 
-    hidden = (EffectSpec.of(entry["effect"], {entry["param"]: entry["value"]}),)
-    ev = draw_evaluator(study, hidden, entry["draw"], entry["noise"], args.seeds,
+    ev = draw_evaluator(study, _hidden(entry), entry["draw"], entry["noise"], args.seeds,
                         args.truth_seeds, args.workers)
     models, owner = grid_models(default_candidates())
     out = dict(hidden=entry["hidden"], draw=entry["draw"], effect=entry["effect"])
     for label, view in (("full", ev), ("half", ev.screening())):
-        best: dict[str, float] = {}
-        for name, cmp in zip(owner, view.many(models)):
-            best[name] = min(best.get(name, float("inf")),
-                             bic(cmp, len(get_effect(name).params)))
+        best = {n: b for n, (b, _, _) in grid_best(models, owner, view.many(models)).items()}
         order = sorted(best, key=best.get)
         out[label] = dict(place=order.index(entry["effect"]) + 1,
                           dbic=best[entry["effect"]] - best[order[0]],
@@ -327,26 +338,12 @@ def main() -> int:
     args = ap.parse_args()
     entries, checks, ranks = read_entries(RESULTS), read_entries(SCREENED), read_entries(GRIDS)
     if args.part == "grids" and not args.report:
-        study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
-        done = {(r["hidden"], r["draw"]) for r in ranks}
-        for entry in screening_plan(entries):
-            if (entry["hidden"], entry["draw"]) not in done:
-                print(f"grids: hidden {entry['hidden']}, draw {entry['draw']}", flush=True)
-                ranks.append(grid_ranking(study, entry, args))
-                write_json(GRIDS, dict(entries=ranks))
+        replay_fitted(entries, ranks, GRIDS, lambda st, e: grid_ranking(st, e, args), "grids")
         print(grid_report(ranks))
         return 0
     if args.part == "screening" and not args.report:
-        study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
-        done = {(c["hidden"], c["draw"]) for c in checks}
-        for entry in screening_plan(entries):
-            if (entry["hidden"], entry["draw"]) in done:
-                continue
-            print(f"screening: hidden {entry['hidden']}, draw {entry['draw']}", flush=True)
-            checks.append(screening_check(study, entry, args))
-            print(f"  -> {checks[-1]['status']} {checks[-1]['diagnosed'] or ''}, same verdict: "
-                  f"{checks[-1]['same_verdict']} ({checks[-1]['wall_s']:.0f} s)", flush=True)
-            write_json(SCREENED, dict(entries=checks))
+        replay_fitted(entries, checks, SCREENED, lambda st, e: screening_check(st, e, args),
+                      "screening")
         print(screening_report(checks))
         return 0
     if not args.report:
@@ -368,7 +365,7 @@ def main() -> int:
             print(f"  -> {entry['status']} {entry['diagnosed'] or ''} "
                   f"({entry['wall_s']:.0f} s)", flush=True)
             write_json(RESULTS, dict(entries=entries))
-            if args.screen_check and screening_plan([entry]):
+            if args.screen_check and fitted_entries([entry]):
                 # right after the full fit its runs are all in the cache: nearly free
                 checks.append(screening_check(study, entry, args))
                 write_json(SCREENED, dict(entries=checks))

@@ -314,6 +314,17 @@ def grid_models(names: list[str]) -> tuple[list, list[str]]:
     return models, owner
 
 
+def grid_best(models: list, owner: list[str], cmps: list[Comparison]
+              ) -> dict[str, tuple[float, dict, float | None]]:
+    """Per candidate, its best grid point by BIC: (BIC, the point's values, its score)."""
+    best: dict[str, tuple] = {}
+    for n, (effects, _), cmp in zip(owner, models, cmps):
+        b = bic(cmp, len(get_effect(n).params))
+        if n not in best or b < best[n][0]:
+            best[n] = (b, dict(effects[0].values), cmp.score)
+    return best
+
+
 def screen_candidates(names: list[str], evaluate, many: Callable,
                       progress: Callable[[str], None] | None = None) -> tuple[list, dict]:
     """The front-runners (module doc) and the screening's record: each candidate's best grid
@@ -325,15 +336,12 @@ def screen_candidates(names: list[str], evaluate, many: Callable,
     models, owner = grid_models(names)
     cmps = ask(models)
     seeds = None if cheap is None else cheap.seeds
-    best: dict[str, tuple] = {}
-    for n, (effects, _), cmp in zip(owner, models, cmps):
-        b = bic(cmp, len(get_effect(n).params))
-        if progress:
+    if progress:
+        at = "" if seeds is None else f" at {seeds} seeds"
+        for n, (effects, _), cmp in zip(owner, models, cmps):
             values = ", ".join(f"{k}={v:.4g}" for k, v in effects[0].values.items())
-            at = "" if seeds is None else f" at {seeds} seeds"
             progress(f"screening{at}: {n} {values}: score {_score(cmp)}")
-        if n not in best or b < best[n][0]:
-            best[n] = (b, dict(effects[0].values), cmp.score)
+    best = grid_best(models, owner, cmps)
     order = sorted(names, key=lambda n: best[n][0])
     top = best[order[0]][0]
     kept = [n for i, n in enumerate(order) if i < SCREEN_KEEP or best[n][0] - top < SCREEN_DBIC]
