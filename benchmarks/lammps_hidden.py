@@ -2,9 +2,13 @@
 resistance (`rolling sds`) and cohesion (`jkr`) laws, for orepass's loop to find.
 
 The cross-engine study (scenarios/crossengine: the short test pass and a small silo, 6-8 mm
-disks) runs in LAMMPS (orepass_app/validation/lammps_engine.py: soft Hertz-Mindlin contacts
-stepped explicitly, orepass's own fill for each seed, the same probes and rules) TRIALS times
-per case for each set:
+disks) runs in LAMMPS (orepass_app/validation/lammps_engine.py: Hertz-Mindlin contacts stepped
+explicitly, orepass's own fill for each seed, the same probes and rules) TRIALS times per case
+for each set. The contacts are stiff, E = YOUNGS (1 GPa; the steps grow as sqrt(E), 10x those
+at the 10 MPa of the validation's cross-engine check): at 10 MPa the plain set flowed faster
+than orepass's rigid contacts (silo +15%) and orepass's baseline failed it (score 3.40 over 60
+values, band 0.59-1.53); at 1 GPa it agrees at the study's 4 seeds (1.47), not quite at 8
+(1.98: LAMMPS's silo still flows 11% faster). The sets are:
 - plain: Hertz-Mindlin with viscoelastic damping (the damping jkr takes too, so the three sets
   differ by their effect only; its prefactor gives the scenario's restitution at 1 m/s);
 - rolling: plus `rolling sds` with mu_roll = ROLLING_MU (k_roll 1000 N/m, gamma_roll 0.5 N s/m);
@@ -24,6 +28,7 @@ the laws differ):
   touch: gamma = 3 w / 4.
 
     python benchmarks/lammps_hidden.py [--trials 8] [--workers 2] [--sets plain,rolling,cohesion]
+                                       [--youngs 1e9] [--out DIR]
 
 Needs the `.[lammps]` extra; the CSVs are shipped, so nothing else does. Resumable: a set whose
 CSV exists is skipped (--force to make it again).
@@ -53,6 +58,7 @@ from orepass_app.validation import lammps_engine as le  # noqa: E402
 
 STUDY = ROOT / "scenarios" / "crossengine" / "study.toml"
 ROLLING_MU = 0.3
+YOUNGS = 1.0e9                # Pa: contacts near orepass's rigid ones (module doc)
 SURFACE_ENERGY = 0.2          # J/m2: gamma = 0.15 N/m in orepass's cohesion
 SETS = {
     "plain": (le.LammpsSettings(damping="viscoelastic"), {}),
@@ -63,9 +69,12 @@ SETS = {
 }
 
 
-def make_set(study, name: str, trials: int, workers: int, lammps: str) -> dict:
-    """Run one set in LAMMPS and write its CSV; returns what the JSON keeps of it."""
+def make_set(study, name: str, trials: int, workers: int, lammps: str,
+             youngs: float, out_dir: Path) -> dict:
+    """Run one set in LAMMPS (contacts of Young's modulus `youngs`, Pa) and write its CSV to
+    `out_dir`; returns what the JSON keeps of it."""
     settings, mapped = SETS[name]
+    settings = dataclasses.replace(settings, youngs_modulus=youngs)
     seeds = list(range(TRUTH_FIRST_SEED, TRUTH_FIRST_SEED + trials))
     jobs = [(case, le.LammpsJob(case.scenario, seed, settings=settings))
             for case in study.cases for seed in seeds]
@@ -75,7 +84,7 @@ def make_set(study, name: str, trials: int, workers: int, lammps: str) -> dict:
     ensembles = {c.name: [r for (case, _), r in zip(jobs, results) if case.name == c.name]
                  for c in study.cases}
     rows = synthesize(study, ensembles)
-    path = STUDY.parent / f"lammps_{name}.csv"
+    path = out_dir / f"lammps_{name}.csv"
     law = {k: v for k, v in dataclasses.asdict(settings).items()
            if k in ("youngs_modulus", "poisson", "damping", "rolling_mu", "rolling_stiffness",
                     "rolling_damping", "surface_energy", "dt_fraction")}
@@ -99,7 +108,8 @@ def make_set(study, name: str, trials: int, workers: int, lammps: str) -> dict:
         print(f"  {name} {case.name}: flow velocity {np.mean(v):.4f} +- "
               f"{np.std(v, ddof=1) / np.sqrt(len(v)):.4f} m/s over {len(v)} of {trials} "
               f"trials", flush=True)
-    return dict(set=name, csv=str(path.relative_to(ROOT)), rows=len(rows), trials=trials,
+    shown = path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+    return dict(set=name, csv=str(shown), rows=len(rows), trials=trials,
                 law=law, orepass_nearest=mapped, wall_s=wall, runs=runs,
                 contact_model=results[0].contact_model)
 
@@ -110,23 +120,34 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--sets", default=",".join(SETS))
     ap.add_argument("--force", action="store_true")
+    ap.add_argument("--youngs", type=float, default=YOUNGS,
+                    help="the contacts' Young's modulus, Pa (1e6-1e10; the steps grow as its "
+                         "square root)")
+    ap.add_argument("--out", type=Path, default=STUDY.parent,
+                    help="where the CSVs and lammps_hidden.json go (a pilot: elsewhere than "
+                         "the shipped scenarios/crossengine)")
     args = ap.parse_args()
+    if not 1e6 <= args.youngs <= 1e10:
+        print(f"--youngs: {args.youngs:g} Pa is outside 1e6-1e10", file=sys.stderr)
+        return 2
     ok, why = le.check_in_subprocess()
     if not ok:
         print(f"LAMMPS is not available ({why}): pip install -e '.[lammps]'", file=sys.stderr)
         return 2
     study = load_study(STUDY)
-    out = RESULTS / "lammps_hidden.json"
+    args.out.mkdir(parents=True, exist_ok=True)
+    out = (RESULTS if args.out == STUDY.parent else args.out) / "lammps_hidden.json"
     done = json.loads(out.read_text())["sets"] if out.exists() else {}
     for name in args.sets.split(","):
         if name not in SETS:
             print(f"--sets: {name!r} is not one of {', '.join(SETS)}", file=sys.stderr)
             return 2
-        if (STUDY.parent / f"lammps_{name}.csv").exists() and name in done and not args.force:
+        if (args.out / f"lammps_{name}.csv").exists() and name in done and not args.force:
             print(f"{name}: already made (--force to make it again)")
             continue
         print(f"{name}: {args.trials} trials x {len(study.cases)} cases in LAMMPS", flush=True)
-        done[name] = make_set(study, name, args.trials, args.workers, why)
+        done[name] = make_set(study, name, args.trials, args.workers, why, args.youngs,
+                              args.out)
         write_json(out, dict(sets=done, lammps=why, machine=machine_info()))
     return 0
 

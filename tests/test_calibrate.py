@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import shutil
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -17,7 +19,9 @@ import pytest
 from typer.testing import CliRunner
 
 from orepass_app import cli
-from orepass_app.study.calibrate import FreeParam
+from orepass_app.effects import get_effect
+from orepass_app.study.calibrate import FreeParam, calibrate, coarse_grid, effect_params
+from orepass_app.study.diagnose import GRID_POINTS, search_grid
 from orepass_app.study.compare import compare
 from orepass_app.effects import EffectSpec, load_effects_module
 from orepass_app.runs.ensemble import run_study
@@ -37,6 +41,49 @@ def test_unit_coordinates_round_trip():
         for x in (fp.hi * 2e-3, 0.1, fp.hi):
             assert fp.from_unit(fp.to_unit(x)) == pytest.approx(x)
         assert fp.from_unit(-1) >= fp.lo and fp.from_unit(2) == pytest.approx(fp.hi)
+
+
+def _two_minima(gamma: float) -> float:
+    """chi-square over cohesion's gamma: a broad local minimum (6 at u 0.55, gamma ~ 0.013)
+    and a narrow deeper one (2 at u 0.84, gamma ~ 0.1), u its unit coordinate (log)."""
+    u = FreeParam("cohesion", "gamma", 0.0, 0.3, 0.0, True).to_unit(gamma)
+    return 10 - 4 * math.exp(-((u - 0.55) / 0.1) ** 2) - 8 * math.exp(-((u - 0.84) / 0.04) ** 2)
+
+
+def _landscape(asked: list):
+    def evaluate(effects, material):
+        gamma = dict(effects[0].values)["gamma"] if effects else 0.0
+        asked.append(gamma)
+        chi = _two_minima(gamma)
+        return SimpleNamespace(score=chi, rows=[SimpleNamespace(z=math.sqrt(chi))], n_scored=1)
+    return evaluate
+
+
+def test_one_parameter_starts_off_then_diagnoses_grid_then_searches_its_best_bracket():
+    """Bounded Brent over the whole range settles in the broad local minimum its first
+    golden-section points fall near; after diagnose's coarse grid it searches between the
+    best grid point's neighbours and finds the deeper one. The start (the effect off) and the
+    grid points are asked for exactly as diagnose asks (the cached runs)."""
+    free = effect_params("cohesion", {})
+    grid = coarse_grid(free, 20)
+    assert grid == search_grid(get_effect("cohesion").params["gamma"], GRID_POINTS)
+    asked: list = []
+    off = [dataclasses.replace(free[0], start=0.0)]
+    found = calibrate(_landscape(asked), off, max_evals=20, grid=grid)
+    assert asked[:1 + len(grid)] == [0.0] + grid
+    assert found["start"]["values"] == {"cohesion.gamma": 0.0}
+    assert found["best"]["values"]["cohesion.gamma"] == pytest.approx(0.1, rel=0.1)
+    assert len(found["history"]) <= 21
+    blind = calibrate(_landscape([]), free, max_evals=20)
+    assert blind["best"]["values"]["cohesion.gamma"] < 0.03      # the local minimum
+
+
+def test_no_grid_for_several_values_material_fields_or_a_small_budget():
+    assert coarse_grid(effect_params("cohesion", {}), GRID_POINTS + 2) is None
+    assert coarse_grid(effect_params("cohesion", {}), GRID_POINTS + 3) is not None
+    assert coarse_grid(effect_params("grain_shape", {}) + effect_params("cohesion", {}),
+                       30) is None
+    assert coarse_grid([FreeParam(None, "friction_wall", 0.0, 1.5, 0.7, False)], 30) is None
 
 
 # Both variants are slow tests (one case, quick/medium: 5 min on 2 cores at load ~1.5; two

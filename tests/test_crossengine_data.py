@@ -10,6 +10,7 @@ import math
 import pytest
 
 from orepass_app.shipped import resolve_scenario
+from orepass_app.study.compare import chi2_band
 from orepass_app.study.measurements import load_measurements
 from orepass_app.study.study_file import load_study
 
@@ -23,10 +24,8 @@ def sets():
                    for name in ("plain", "rolling", "cohesion")}
 
 
-def _overall(meas, case: str):
-    (row,) = [m for m in meas.rows if m.case == case and m.quantity == "flow_velocity"
-              and m.probe is None]
-    return row
+def _key(m):
+    return m.case, m.quantity, m.probe, m.time
 
 
 def test_each_set_says_it_was_made_by_lammps_from_eight_trials(sets):
@@ -39,11 +38,16 @@ def test_each_set_says_it_was_made_by_lammps_from_eight_trials(sets):
         assert all(m.n == 8 and m.sigma > 0 for m in meas.rows)
 
 
-@pytest.mark.parametrize("name, case", [("rolling", "pass"), ("cohesion", "pass")])
-def test_the_added_effect_slows_the_flow_beyond_the_noise(sets, name, case):
-    """rolling sds (mu_roll 0.3): the pass 3.6% slower; jkr (0.2 J/m2): 6.5% slower; each more
-    than 3 combined standard errors from the plain set."""
+@pytest.mark.parametrize("name", ["rolling", "cohesion"])
+def test_the_added_effect_moves_the_data_beyond_the_noise(sets, name):
+    """Over every value both sets hold, the hidden-effect set differs from the plain one by
+    far more than two samples of one engine would: chi-square per value above the 99% band's
+    top (measured at E = 1 GPa: rolling 4.98 over 55 values, cohesion 5.02 over 29; the band's
+    top ~1.6-1.8). The rolling signal sits in the silo (it stops in 3 of 8 trials), the
+    cohesion one in both cases (the pass 6.8% slower)."""
     _, data = sets
-    plain, hidden = _overall(data["plain"], case), _overall(data[name], case)
-    z = (plain.value - hidden.value) / math.hypot(plain.sigma, hidden.sigma)
-    assert z > 3, (name, case, plain.value, hidden.value, z)
+    plain = {_key(m): m for m in data["plain"].rows}
+    zs = [(m.value - plain[_key(m)].value) / math.hypot(m.sigma, plain[_key(m)].sigma)
+          for m in data[name].rows if _key(m) in plain]
+    assert len(zs) >= 20
+    assert sum(z * z for z in zs) / len(zs) > 2 * chi2_band(len(zs))[1], (name, zs)

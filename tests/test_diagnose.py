@@ -17,8 +17,8 @@ import pytest
 from typer.testing import CliRunner
 
 from orepass_app import cli
-from orepass_app.study.diagnose import (GRID_POINTS, REFINE_STEPS, Candidate, _grid, diagnose,
-                                        verdict)
+from orepass_app.study.diagnose import (GRID_POINTS, REFINE_STEPS, Candidate, diagnose,
+                                        search_grid, verdict)
 from orepass_app.study.compare import Z_FAIL
 from orepass_app.study.objective import MISSING_Z, chi2_total
 from orepass_app.effects import EffectSpec, Param, load_effects_module
@@ -49,8 +49,8 @@ def _synth(tmp_path, effects=(), seeds=4, study_text=STUDY):
 
 
 def test_grid_spans_the_bounds_geometrically_or_around_an_inner_off():
-    assert _grid(Param(0.0, 0.0, 0.3, "", ""), 5) == pytest.approx([0.3 / 81, 0.3 / 27, 0.3 / 9, 0.1, 0.3])
-    g = _grid(Param(1.0, 0.3, 1.5, "", ""), 5)
+    assert search_grid(Param(0.0, 0.0, 0.3, "", ""), 5) == pytest.approx([0.3 / 81, 0.3 / 27, 0.3 / 9, 0.1, 0.3])
+    g = search_grid(Param(1.0, 0.3, 1.5, "", ""), 5)
     assert g[0] == 0.3 and g[-1] == 1.5 and 1.0 not in g and len(g) == 5
 
 
@@ -60,8 +60,8 @@ def test_a_linear_parameter_is_searched_evenly_without_repeating_its_off_bound()
     from orepass_app.effects import get_effect
     p = get_effect("grain_shape").params["angularity"]
     assert not p.acts_over_decades
-    assert _grid(p, 5) == pytest.approx([0.2, 0.4, 0.6, 0.8, 1.0])
-    assert _grid(Param(1.0, 0.0, 1.0, "", "", linear=True), 4) == pytest.approx([0, 0.25, 0.5, 0.75])
+    assert search_grid(p, 5) == pytest.approx([0.2, 0.4, 0.6, 0.8, 1.0])
+    assert search_grid(Param(1.0, 0.0, 1.0, "", "", linear=True), 4) == pytest.approx([0, 0.25, 0.5, 0.75])
 
 
 @pytest.mark.parametrize("kind, status, words", [

@@ -16,7 +16,7 @@ import pytest
 
 from orepass_app.effects import EffectSpec, Param, load_effects_module
 from orepass_app.study.compare import Z_FAIL
-from orepass_app.study.diagnose import GRID_POINTS, _grid, diagnose
+from orepass_app.study.diagnose import GRID_POINTS, search_grid, diagnose
 from orepass_app.study.limits import limits_of, limits_sentence, scan_models
 
 BAND_HI = 2.0
@@ -31,7 +31,7 @@ def _cmp(score, failing=()):
 
 
 def grid(p):
-    return _grid(p, GRID_POINTS)
+    return search_grid(p, GRID_POINTS)
 
 
 def test_a_decades_parameter_is_limited_where_the_score_crosses_the_band():

@@ -45,7 +45,7 @@ def test_interrupted_calibrate_resumes_to_the_uninterrupted_result(tmp_path):
 
     def calibrate(out: Path, cache: Path):
         return _cli(["calibrate", study, "--measurements", meas, "--effect", "fluid_drag",
-                     "--effects-module", USER_EFFECT, "--max-evals", "7", "--out", out,
+                     "--effects-module", USER_EFFECT, "--max-evals", "8", "--out", out,
                      "--workers", "2"], cache)
 
     # interrupted after the third iteration's line, then run again with the same cache
@@ -77,7 +77,7 @@ def test_interrupted_calibrate_resumes_to_the_uninterrupted_result(tmp_path):
     running = [min(h["chi2"] for h in straight["history"][:i + 1])
                for i in range(len(straight["history"]))]
     assert running == sorted(running, reverse=True)
-    # (only that it falls: how far in 7 evaluations depends on the runs, which follow the
+    # (only that it falls: how far in 8 evaluations depends on the runs, which follow the
     # CPU's floating-point paths; it halved on an Intel Xeon, fell 5% on an AMD EPYC)
     assert straight["best"]["score"] < straight["start"]["score"]
 

@@ -30,7 +30,11 @@ def calibrate_cmd(
     study: StudyArg,
     effect: Optional[list[str]] = typer.Option(None, "--effect", help="EFFECT[:param=start,"
                                                "...] whose parameters to fit within their "
-                                               "physical bounds (repeat for several)."),
+                                               "physical bounds (repeat for several). One "
+                                               "parameter alone: its start (default: off), "
+                                               "diagnose's coarse grid (cached after a "
+                                               "diagnosis), then a search between the best "
+                                               "point's neighbours."),
     free: Optional[str] = typer.Option(None, "--free", help="Material fields to fit too, "
                                        "comma-separated (friction_particle, friction_wall, "
                                        "restitution_particle, restitution_wall)."),

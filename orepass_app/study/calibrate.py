@@ -5,7 +5,9 @@ objective is chi-square over the measured values; every evaluation uses the same
 objective is deterministic (common random numbers) though rough where the DEM is chaotic.
 scipy's bounded Brent (one parameter) or Powell method (several) works on the unit cube
 (geometric coordinates for parameters whose "off" value is their lower bound of 0, which act
-over decades), with tolerances coarse enough that it does not chase the roughness.
+over decades), with tolerances coarse enough that it does not chase the roughness. One
+effect parameter alone is first evaluated on diagnose's coarse grid, and Brent searches only
+the bracket around its best point (`coarse_grid`): the objective has more than one minimum.
 
 Noise: a DEM is chaotic, so even with common seeds chi-square jumps between neighbouring
 values (measured: a factor 2 between c and c + 1e-13 on one case with 3 seeds). The single
@@ -96,20 +98,54 @@ def split(free: list[FreeParam], values: list[float]) -> tuple[tuple, dict]:
             effects.setdefault(fp.effect, {})[fp.name] = x
         else:
             material[fp.name] = x
-    return tuple(EffectSpec.of(name, p) for name, p in effects.items()), material
+    # an effect at its "off" values is left out: the same physics (World drops it), and the
+    # same runs as the model without it, which compare and diagnose have cached
+    specs = (EffectSpec.of(name, p) for name, p in effects.items())
+    return tuple(s for s in specs if not s.make().is_off), material
+
+
+def coarse_grid(free: list[FreeParam], max_evals: int) -> list[float] | None:
+    """Diagnose's coarse grid (`diagnose.search_grid`) of the one fitted effect parameter,
+    where the budget holds the start, the grid and two steps of the search (scipy's bounded
+    Brent takes two evaluations at least); None otherwise (several values, a [material]
+    field, or too few evaluations)."""
+    from .diagnose import GRID_POINTS, search_grid
+
+    if len(free) != 1 or free[0].effect is None or max_evals < GRID_POINTS + 3:
+        return None
+    fp = free[0]
+    return search_grid(get_effect(fp.effect).params[fp.name], GRID_POINTS)
+
+
+def _bracket(points: list[tuple[float, float]]) -> tuple[float, float]:
+    """The unit interval between the neighbours of the lowest of (u, chi2) points."""
+    pts = sorted(dict(points).items())
+    i = min(range(len(pts)), key=lambda k: pts[k][1])
+    return pts[max(i - 1, 0)][0], pts[min(i + 1, len(pts) - 1)][0]
 
 
 def calibrate(evaluate: Callable, free: list[FreeParam], *, max_evals: int = 40,
               on_iteration: Callable[[int, dict, object], None] | None = None,
-              start: list[float] | None = None) -> dict:
-    """Minimise chi-square over `free`; returns the best values, the history and scores."""
+              start: list[float] | None = None, grid: list[float] | None = None) -> dict:
+    """Minimise chi-square over `free`; returns the best values, the history and scores.
+
+    With `grid` (one parameter: `coarse_grid`), the start and then every grid point are
+    evaluated first and the bounded search runs only between the neighbours of the best of
+    them. Bounded Brent over the whole range would otherwise settle in whichever local
+    minimum its first golden-section points fall near (measured on LAMMPS's JKR data: 0.021
+    where the grid's best was 0.100), and a diagnosis just made has these runs in the cache."""
     from scipy.optimize import minimize, minimize_scalar
 
     history: list[dict] = []
     starts = start if start is not None else [fp.start for fp in free]
 
     def objective(u) -> float:
-        values = [fp.from_unit(x) for fp, x in zip(free, np.atleast_1d(u))]
+        return at([fp.from_unit(x) for fp, x in zip(free, np.atleast_1d(u))])
+
+    def at(values: list[float]) -> float:
+        """chi-square at exactly these values (a grid point as diagnose asked for it: a
+        value through the unit coordinate and back may differ in its last digit, which makes
+        other runs, not the cached ones)."""
         effects, material = split(free, values)
         cmp = evaluate(effects, material)
         chi = chi2_total(cmp)
@@ -122,22 +158,29 @@ def calibrate(evaluate: Callable, free: list[FreeParam], *, max_evals: int = 40,
         return chi
 
     u0 = [fp.to_unit(x) for fp, x in zip(free, starts)]
-    objective(u0)                                    # the starting point, iteration 0
-    if len(free) == 1:
+    tried = [(u0[0], at(list(starts)))]              # the starting point, iteration 0
+    within = None
+    if grid:
+        tried += [(free[0].to_unit(x), at([x])) for x in grid]
+        lo, hi = within = _bracket(tried)
+        if hi > lo:
+            minimize_scalar(objective, bounds=(lo, hi), method="bounded",
+                            options=dict(xatol=0.01, maxiter=max_evals - len(tried)))
+    elif len(free) == 1:
         minimize_scalar(objective, bounds=(0.0, 1.0), method="bounded",
                         options=dict(xatol=0.01, maxiter=max_evals - 1))
     else:
         minimize(objective, u0, method="Powell", bounds=[(0.0, 1.0)] * len(free),
                  options=dict(xtol=0.02, ftol=1e-3, maxfev=max_evals - 1))
     lucky = min(history, key=lambda h: h["chi2"])
-    u_s = surrogate_minimum(free, history)
+    u_s = surrogate_minimum(free, history, within)
     best = lucky
     if u_s is not None:
         objective(u_s)
         best = history[-1]
     return dict(best=best, luckiest=lucky, history=history, start=history[0],
                 free=[dict(label=fp.label, lo=fp.lo, hi=fp.hi, start=fp.start)
-                      for fp in free])
+                      for fp in free], grid=grid)
 
 
 def score_text(entry: dict) -> str:
@@ -151,14 +194,20 @@ def score_text(entry: dict) -> str:
     return f"{text} on {scored} of {n} values (chi-square {entry['chi2']:.1f})"
 
 
-def surrogate_minimum(free: list[FreeParam], history: list[dict]) -> list[float] | None:
+def surrogate_minimum(free: list[FreeParam], history: list[dict],
+                      within: tuple[float, float] | None = None) -> list[float] | None:
     """Minimum of a least-squares quadratic in unit coordinates through the evaluations
-    nearest the best (6 for one parameter, 2 per coefficient for more); None when it is not
-    convex or has too few points."""
+    nearest the best (6 for one parameter, 2 per coefficient for more), only those inside
+    `within` (one parameter's searched bracket) if given; None when it is not convex or has
+    too few points."""
     d = len(free)
     n_coef = (d + 1) * (d + 2) // 2
     pts = [([fp.to_unit(h["values"][fp.label]) for fp in free], h["chi2"]) for h in history
            if math.isfinite(h["chi2"]) and h["chi2"] < 1e5]
+    if within is not None:
+        # the coarse grid's points beyond the bracket span decades: chi^2 there is no
+        # parabola (measured: a minimum at c = 2.5 where the bracket's points say 4-5)
+        pts = [p for p in pts if within[0] - 1e-12 <= p[0][0] <= within[1] + 1e-12]
     if len(pts) < n_coef + 1:
         return None
     best_u = np.array(min(pts, key=lambda p: p[1])[0])

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from ..effects import get_effect
 from ..errors import InputError
 from ..recording.atomic import atomic_path, prepare_out_dir, write_json_atomic, \
     write_text_atomic
@@ -19,7 +20,8 @@ from ..recording.calibrate_recording import CalibrateRecorder
 from ..recording.rrd_whole import rrd_problem
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
-from .calibrate import calibrate, effect_params, material_params, score_text, split
+from .calibrate import (calibrate, coarse_grid, effect_params, material_params, score_text,
+                        split)
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
 from .study_file import study_toml
@@ -35,6 +37,11 @@ def calibrate_study(study_ref: str | Path, measurements: str | Path | None, effe
     study, meas = load_study_and_measurements(study_ref, measurements)
     params = [fp for spec in effects for fp in effect_params(spec.name, spec.values)]
     params += material_params(free, study)
+    grid = coarse_grid(params, max_evals)
+    if grid is not None and params[0].name not in effects[0].values:
+        # no start given: begin where the study stands (the effect off), as diagnose does
+        params = [dataclasses.replace(params[0], start=get_effect(params[0].effect)
+                                      .params[params[0].name].off)]
     if not params:
         raise InputError("", "--effect", "nothing to fit: give --effect NAME (see "
                                          "`orepass effects`) or --free FIELD")
@@ -59,12 +66,13 @@ def calibrate_study(study_ref: str | Path, measurements: str | Path | None, effe
     with atomic_path(rrd, ".partial", keep_partial=True, verify=rrd_problem) as tmp:
         recorder = CalibrateRecorder(tmp, study, [p.label for p in params])
         try:
-            # the start, up to max_evals - 1 of scipy's, the response surface's minimum
+            # the start, (the coarse grid,) the rest of max_evals in scipy's search, the
+            # response surface's minimum
             with watch.runs((max_evals + 1) * evaluate.runs_per_model(),
                             "calibrate, at most") as track:
                 evaluate.on_batch_run = track.on_run
                 result = calibrate(evaluate, params, max_evals=max_evals,
-                                   on_iteration=on_iteration)
+                                   on_iteration=on_iteration, grid=grid)
         except KeyboardInterrupt:
             recorder.close("interrupted")
             raise Interrupted(partial=tmp) from None

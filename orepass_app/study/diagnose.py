@@ -71,7 +71,7 @@ class Candidate:
         return asdict(self)
 
 
-def _grid(p, n: int) -> list[float]:
+def search_grid(p, n: int) -> list[float]:
     """Geometric from the bound away from `off` when the parameter acts over decades
     (Param.acts_over_decades), linear on both sides of an inner `off`. `off` itself is left
     out when it is a bound: the baseline has measured it already."""
@@ -179,7 +179,7 @@ class _Search:
         params.update(start)
         sigma: dict[str, float] = {}
         for key, p in cls.params.items():
-            xs = _grid(p, GRID_POINTS)
+            xs = search_grid(p, GRID_POINTS)
             points = [{**params, key: x} for x in xs]
             cmps = yield points
             trial = {x: self._chi(v, c) for x, v, c in zip(xs, points, cmps)}
@@ -308,7 +308,7 @@ def grid_models(names: list[str]) -> tuple[list, list[str]]:
         cls = get_effect(n)
         off = {k: p.off for k, p in cls.params.items()}
         for key, p in cls.params.items():
-            for x in _grid(p, GRID_POINTS):
+            for x in search_grid(p, GRID_POINTS):
                 models.append(((EffectSpec.of(n, {**off, key: x}),), None))
                 owner.append(n)
     return models, owner
@@ -401,7 +401,7 @@ def _add_limits(result: dict, when: str, many: Callable, base: Comparison,
     from .limits import limits_of, limits_sentence, scan_models
 
     v = result["verdict"]
-    grid = lambda p: _grid(p, GRID_POINTS)          # noqa: E731 - the search's own grid
+    grid = lambda p: search_grid(p, GRID_POINTS)    # noqa: E731 - the search's own grid
     if v["status"] == "nothing_missing" and when in ("auto", "all"):
         origin, beside, others = base, (), list(candidates)
     elif v["status"] == "explained" and when == "all":
