@@ -26,6 +26,7 @@ from typing import Callable
 
 import numpy as np
 
+from .diagnose import GRID_POINTS, search_grid
 from .objective import chi2_total
 from ..effects import EffectSpec, get_effect
 from ..errors import InputError
@@ -109,8 +110,6 @@ def coarse_grid(free: list[FreeParam], max_evals: int) -> list[float] | None:
     where the budget holds the start, the grid and two steps of the search (scipy's bounded
     Brent takes two evaluations at least); None otherwise (several values, a [material]
     field, or too few evaluations)."""
-    from .diagnose import GRID_POINTS, search_grid
-
     if len(free) != 1 or free[0].effect is None or max_evals < GRID_POINTS + 3:
         return None
     fp = free[0]
