@@ -48,7 +48,8 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--limits": ["auto", "all", "none"],
                 "--screen": ["flag", "half the seeds", "Off by default"],
                 "--reuse-settle": ["flag", "settled", "full path"],
-                "--new-cases": ["flag", "opening", "new runs"]}
+                "--new-cases": ["flag", "opening", "new runs"],
+                "--search": ["surface", "bracket", "half the seeds"]}
 
 
 def _flat(text: str) -> str:

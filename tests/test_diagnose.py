@@ -258,9 +258,9 @@ def test_candidates_searched_in_one_batch_fit_as_they_would_one_at_a_time():
     alone = {}
     for n in names:
         ev = _Batched()
-        alone[n] = (diagnose(ev, [n])["candidates"][0], ev.asked[1:])
+        alone[n] = (diagnose(ev, [n], search="bracket")["candidates"][0], ev.asked[1:])
     ev = _Batched()
-    together = diagnose(ev, names)
+    together = diagnose(ev, names, search="bracket")
     for c in together["candidates"]:
         fit, points = alone[c["effect"]]
         assert c["params"] == fit["params"] and c["path"] == fit["path"]
@@ -277,7 +277,7 @@ def test_screening_fits_only_the_front_runners_and_names_what_it_dropped():
     named, with their distance, in the verdict and the record."""
     names = ["air_drag", "plate_friction", "wall_friction", "cohesion", "grain_shape"]
     ev = _Batched()
-    res = diagnose(ev, names, screen=True)
+    res = diagnose(ev, names, screen=True, search="bracket")
     scr = res["screening"]
     assert [c["effect"] for c in scr["candidates"]] == [
         "plate_friction", "air_drag", "wall_friction", "cohesion", "grain_shape"]
@@ -290,7 +290,7 @@ def test_screening_fits_only_the_front_runners_and_names_what_it_dropped():
     for dropped in ("cohesion", "grain_shape"):
         assert sum(1 for p in ev.asked if p and p[0].name == dropped) == GRID_POINTS
         assert f"{dropped} (+" in res["verdict"]["text"]
-    full = diagnose(_Batched(), names, screen=False)
+    full = diagnose(_Batched(), names, screen=False, search="bracket")
     fits = {c["effect"]: c["params"] for c in full["candidates"]}
     assert all(c["params"] == fits[c["effect"]] for c in res["candidates"])
     assert res["verdict"]["effect"] == full["verdict"]["effect"] == "plate_friction"
@@ -299,16 +299,16 @@ def test_screening_fits_only_the_front_runners_and_names_what_it_dropped():
 
 def _asked_without_screening(names):
     ev = _Batched()
-    diagnose(ev, names, screen=False)
+    diagnose(ev, names, screen=False, search="bracket")
     return ev.asked
 
 
 def test_screening_keeps_two_even_when_one_candidate_leads_far():
     names = ["plate_friction", "cohesion", "grain_shape"]     # minima 0.25, 36, 49
-    scr = diagnose(_Batched(), names, screen=True)["screening"]
+    scr = diagnose(_Batched(), names, screen=True, search="bracket")["screening"]
     assert [c["effect"] for c in scr["candidates"] if c["kept"]] == ["plate_friction",
                                                                       "cohesion"]
-    assert "screening" not in diagnose(_Batched(), names[:2], screen=True)   # two: nothing to screen
+    assert "screening" not in diagnose(_Batched(), names[:2], screen=True, search="bracket")   # two: nothing to screen
 
 
 def test_the_screening_view_runs_half_the_seeds_and_hands_them_to_the_full_one(tmp_path):

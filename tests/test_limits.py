@@ -102,7 +102,7 @@ class _Rising:
 
 def test_nothing_missing_scans_each_candidate_in_one_batch_and_says_what_could_hide():
     ev, lines = _Rising(), []
-    result = diagnose(ev, ["air_drag", "plate_friction"], progress=lines.append)
+    result = diagnose(ev, ["air_drag", "plate_friction"], progress=lines.append, search="bracket")
     assert len(lines) == 2 * GRID_POINTS and lines[0].startswith("limits: air_drag c_d=0.01852: ")
     assert result["verdict"]["status"] == "nothing_missing" and result["candidates"] == []
     lim = result["limits"]["candidates"]
@@ -128,10 +128,10 @@ def test_after_an_explanation_the_others_are_scanned_beside_it_only_when_asked()
                 out.append(_cmp(s, failing=(8,) if s > BAND_HI else ()))
             return out
 
-    plain = diagnose(Explained(), ["air_drag", "plate_friction"])
+    plain = diagnose(Explained(), ["air_drag", "plate_friction"], search="bracket")
     assert plain["verdict"]["status"] == "explained" and "limits" not in plain
     ev = Explained()
-    full = diagnose(ev, ["air_drag", "plate_friction"], limits="all")
+    full = diagnose(ev, ["air_drag", "plate_friction"], limits="all", search="bracket")
     assert full["verdict"]["effect"] == "plate_friction"
     assert full["limits"]["beside"] == "plate_friction"
     assert set(full["limits"]["candidates"]) == {"air_drag"}

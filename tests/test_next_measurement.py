@@ -111,7 +111,7 @@ class _Close:
 def test_a_diagnosis_ranks_measurements_only_when_its_two_best_are_close(two_models, dbic,
                                                                           ranked):
     ev = _Close(two_models, dbic)
-    result = diagnose(ev, ["air_drag", "plate_friction"])
+    result = diagnose(ev, ["air_drag", "plate_friction"], search="bracket")
     assert ("next_measurement" in result) is ranked
     if ranked:
         found = result["next_measurement"]
@@ -206,7 +206,7 @@ def test_a_diagnosis_runs_the_two_best_at_new_openings_only_when_asked(two_model
         return variant_runs[() if effects[0].name == "air_drag" else drag]
 
     ev.ensembles = ensembles
-    result = diagnose(ev, ["air_drag", "plate_friction"], new_cases=asked)
+    result = diagnose(ev, ["air_drag", "plate_friction"], new_cases=asked, search="bracket")
     found = result["next_measurement"]
     assert sorted(calls) == sorted([("air_drag", False), ("plate_friction", False)] +
                                    [("air_drag", True), ("plate_friction", True)] * asked)

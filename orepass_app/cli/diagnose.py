@@ -101,6 +101,12 @@ def diagnose_cmd(
                                    "study's cases at 0.75 and 1.5 times their opening (a "
                                    "pass's width, a silo's orifice) and rank what those new "
                                    "cases would show (2 models x cases x 2 x seeds new runs)."),
+    search: str = typer.Option("surface", "--search", help="How each candidate is fitted: "
+                               "surface (its coarse grid of 5 points on half the seeds, each "
+                               "measured value's response interpolated and the predicted "
+                               "chi-square minimised, then one evaluation on all the seeds) "
+                               "or bracket (the grid refined by 4-6 golden-section steps on "
+                               "all the seeds: about 2.5x the runs)."),
     *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""
@@ -115,7 +121,8 @@ def diagnose_cmd(
         dia = api.diagnose(study, measurements, comma_list(candidates) if candidates else None,
                            settings=settings, seeds=seeds, out_dir=out_dir,
                            watch=ConsoleWatcher(on_ready=render), limits=limits,
-                           screen=screen, reuse_settle=reuse_settle, new_cases=new_cases)
+                           screen=screen, reuse_settle=reuse_settle, new_cases=new_cases,
+                           search=search)
     if out_dir is not None:
         extra = [f"{stem}.csv/.parquet" for stem in ("diagnose_limits", "diagnose_next")
                  if (out_dir / f"{stem}.csv").exists()]

@@ -163,6 +163,34 @@ def normal_equivalent_z(residual: float, sigma: float, n: int | None, se: float,
     return math.copysign(float(-norm.ppf(p)) if p > 0 else math.inf, ratio)
 
 
+def normal_equivalent_z_array(residual: np.ndarray, sigma, n: list, se2, k) -> np.ndarray:
+    """`normal_equivalent_z` over arrays, one measured value per entry of the first axis
+    (`n` one per value, None for a known sigma); `se2` and `k` the squared standard error and
+    the seeds behind it, broadcast against `residual`. The response surface evaluates many
+    candidate means at once with it; the scalar version stays as it was, so compare's z are
+    those of every stored figure to the last bit (the two differ by an ulp in 1 of 20,000
+    random draws, scipy's array and scalar paths). It calls the special functions under
+    scipy.stats' t.sf and norm.ppf directly (stdtr, ndtri): the same numbers without the
+    argument checking, which took most of the time."""
+    from scipy.special import ndtri, stdtr
+
+    residual = np.asarray(residual, dtype=float)
+    tail = (-1,) + (1,) * (residual.ndim - 1)
+    sigma2 = np.reshape(np.asarray(sigma, dtype=float) ** 2, tail if np.ndim(sigma) else ())
+    dof = np.reshape(np.array([0.0 if x is None else x - 1.0 for x in n]), tail)
+    se2 = np.asarray(se2, dtype=float)
+    k = np.asarray(k, dtype=float)
+    var = sigma2 + se2
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ratio = residual / np.sqrt(var)
+        terms = (np.where((sigma2 > 0) & (dof >= 1), sigma2 ** 2 / dof, 0.0)
+                 + np.where((se2 > 0) & (k - 1 >= 1), se2 ** 2 / (k - 1), 0.0))
+        p = stdtr(var ** 2 / terms, -np.abs(ratio))
+        z = np.copysign(np.where(p > 0, -ndtri(p), np.inf), ratio)
+    z = np.where(terms == 0, ratio, z)
+    return np.where(var <= 0, np.where(residual == 0, 0.0, np.copysign(np.inf, residual)), z)
+
+
 def _phase(quantity: str, time: float | None, steady_after: float) -> str:
     if time is None:
         return "whole test" if quantity == "arched" else "steady flow"

@@ -1,8 +1,13 @@
 """Which physical effect is missing? Calibrate each candidate, rank them by evidence.
 
-For every candidate effect its parameters are fitted within their physical bounds by a
-bracketing search on chi-square (a coarse grid over the bounds, then golden-section refinement
-between the best point's neighbours), all on the same seeds. Candidates are ranked by the
+For every candidate effect its parameters are fitted within their physical bounds, all on the
+same seeds (common random numbers). The default search ("surface") runs a coarse grid over the
+bounds, on half the seeds where the run cache makes the rest cheap later, interpolates every
+measured value's response through the three points around the best and takes the minimum of
+the chi-square that response predicts at the full seeds (response_surface.py); the fit is then
+evaluated once on all the seeds. The older search ("bracket") refines the grid's best bracket by
+golden-section steps on chi-square itself, on all the seeds: 4-6 more evaluations per
+candidate. Candidates are ranked by the
 Bayesian information criterion, BIC = chi^2 + k ln N (k fitted parameters, N measured values;
 Schwarz 1978), which penalises every added parameter; a BIC difference under 2 is "not worth
 more than a bare mention" (Kass & Raftery 1995), so two candidates that close cannot be told
@@ -38,6 +43,7 @@ import numpy as np
 
 from .compare import Comparison, chi2_band
 from .objective import bic, chi2_total
+from .response_surface import surface_fit
 from ..effects import EffectSpec, get_effect
 
 GRID_POINTS = 5          # coarse grid per parameter (geometric from the bound when off = lo)
@@ -48,6 +54,7 @@ BOUND_TOLERANCE = 0.02   # a fit within 2% of the range from a bound sits at the
 GOLDEN = (math.sqrt(5) - 1) / 2
 SCREEN_KEEP = 2          # front-runners always fitted in full after screening
 SCREEN_DBIC = 10.0       # ... and every candidate this close to the screening's best
+SEARCHES = ("surface", "bracket")   # the default first (module doc)
 
 
 
@@ -116,22 +123,35 @@ def _as_batch(evaluate: Callable) -> Callable:
         (lambda models: [evaluate(effects) for effects, _ in models])
 
 
-def planned_evaluations(name: str) -> int:
+def planned_evaluations(name: str, search: str = "bracket") -> int:
     """At most this many evaluations fit candidate `name` (grid and refinement per parameter;
-    fewer where a refinement point repeats one already computed)."""
-    return len(get_effect(name).params) * (GRID_POINTS + 2 * REFINE_STEPS)
+    fewer where a refinement point repeats one already computed), not counting the final one
+    at the fit (which the bracket search has usually made already)."""
+    per_param = GRID_POINTS if search == "surface" else GRID_POINTS + 2 * REFINE_STEPS
+    return len(get_effect(name).params) * per_param
+
+
+@dataclass
+class SurfaceSearch:
+    """What the surface search needs besides a candidate's grid: the baseline's comparison
+    (the effect at its off values, one more point of its response) and the seeds per case the
+    fit will be evaluated on."""
+    baseline: Comparison | None
+    full_seeds: dict[str, int]
 
 
 def fit_effects(names: list[str], evaluate_many: Callable,
                 progress: Callable[[str], None] | None = None,
                 starts: dict[str, dict] | None = None,
-                searching: dict | None = None) -> dict[str, tuple[dict, dict, list]]:
+                searching: dict | None = None,
+                surface: SurfaceSearch | None = None) -> dict[str, tuple[dict, dict, list]]:
     """Every candidate's search in lockstep: the points all of them need next are evaluated
     as one batch (`Evaluator.many`), so the pool (or a Dask cluster) always holds the whole
     round, not one point's runs. Each search asks for the same points in the same order as
     it would alone, so the fits are those of one candidate at a time. `searching`, if given,
-    holds each unfinished candidate's path so far (what an interrupt keeps)."""
-    searches = {n: _Search(n, (starts or {}).get(n)) for n in names}
+    holds each unfinished candidate's path so far (what an interrupt keeps). `surface`: fit
+    each candidate from its grid alone (the surface search) instead of refining it."""
+    searches = {n: _Search(n, (starts or {}).get(n), surface) for n in names}
     asked = {n: s.steps.send(None) for n, s in searches.items()}     # the first grids
     fitted: dict[str, tuple[dict, dict, list]] = {}
     while asked:
@@ -162,16 +182,34 @@ class _Search:
     parameter sets it needs next, is sent their comparisons, and returns (params,
     uncertainty, path). Per parameter (coordinate-wise for several): a coarse grid over the
     bounds, then golden-section refinement between the best grid point's neighbours,
-    reusing every value already computed."""
+    reusing every value already computed; or, with `surface`, the response surface's minimum
+    from the grid alone."""
 
-    def __init__(self, name: str, start: dict[str, float] | None):
+    def __init__(self, name: str, start: dict[str, float] | None,
+                 surface: SurfaceSearch | None = None):
         self.name = name
         self.path: list[dict] = []
+        self.surface = surface
         self.steps = self._steps(start or {})
 
     def _chi(self, values: dict, cmp: Comparison) -> float:
-        self.path.append(dict(params=dict(values), score=cmp.score, chi2=chi2_total(cmp)))
+        self.path.append(dict(params=dict(values), score=cmp.score, chi2=chi2_total(cmp),
+                              seeds=min((getattr(cmp, "seeds", None) or {0: None}).values())))
         return chi2_total(cmp)
+
+    def _surface(self, key: str, params: dict, xs: list[float], cmps: list) -> tuple:
+        """The surface search's (value, sigma) for parameter `key` from its grid `xs`; the
+        baseline is one more point where every other parameter is at its off value."""
+        cls = get_effect(self.name)
+        p = cls.params[key]
+        points = list(zip(xs, cmps))
+        others_off = all(params[k] == q.off for k, q in cls.params.items() if k != key)
+        if self.surface.baseline is not None and others_off and p.off not in xs:
+            points.append((p.off, self.surface.baseline))
+        points.sort(key=lambda t: t[0])
+        fit = surface_fit([x for x, _ in points], [c for _, c in points],
+                          self.surface.full_seeds, p.acts_over_decades)
+        return fit.value, fit.sigma
 
     def _steps(self, start: dict[str, float]):
         cls = get_effect(self.name)
@@ -183,6 +221,9 @@ class _Search:
             points = [{**params, key: x} for x in xs]
             cmps = yield points
             trial = {x: self._chi(v, c) for x, v, c in zip(xs, points, cmps)}
+            if self.surface is not None:
+                params[key], sigma[key] = self._surface(key, params, xs, cmps)
+                continue
             i = int(np.argmin([trial[x] for x in xs]))
             a = xs[i - 1] if i > 0 else (p.off if p.off < xs[0] else xs[0])
             b = xs[i + 1] if i + 1 < len(xs) else xs[i]
@@ -223,7 +264,8 @@ LIMITS = ("auto", "all", "none")   # auto: after nothing_missing; all: after exp
 def diagnose(evaluate: Callable, candidates: list[str],
              progress: Callable[[str], None] | None = None,
              partial: dict | None = None, limits: str = "auto",
-             screen: bool = False, new_cases: bool = False) -> dict:
+             screen: bool = False, new_cases: bool = False,
+             search: str = SEARCHES[0]) -> dict:
     """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready).
 
     `partial`, if given, is filled as the work goes (the baseline, each candidate's search
@@ -233,7 +275,10 @@ def diagnose(evaluate: Callable, candidates: list[str],
     candidates for the largest value these data could miss (limits.py). `screen`: a first
     look at every candidate before the full search of the front-runners (module doc).
     `new_cases`: where the next measurement is ranked, also run the two best on the study's
-    cases at other openings (new_cases.py)."""
+    cases at other openings (new_cases.py). `search` (SEARCHES): how each candidate is fitted
+    (module doc)."""
+    if search not in SEARCHES:
+        raise ValueError(f"search {search!r} is not one of {', '.join(SEARCHES)}")
     partial = {} if partial is None else partial
     base = evaluate(())
     n = len(base.rows)
@@ -252,7 +297,8 @@ def diagnose(evaluate: Callable, candidates: list[str],
     if screen and len(names) > SCREEN_KEEP:
         names, screening = screen_candidates(names, evaluate, many, progress)
         partial["screening"] = screening
-    fits = fit_effects(names, many, progress=progress,
+    ask, surface = _search_on(search, evaluate, many, base) if names else (many, None)
+    fits = fit_effects(names, ask, progress=progress, surface=surface,
                        searching=partial.setdefault("searching", {}))
     # each fit evaluated by the full path (every model settled with its own effects), where
     # the search went by the released one (Evaluator.reuse_settle)
@@ -281,6 +327,17 @@ def diagnose(evaluate: Callable, candidates: list[str],
                 progress)
     _add_next_measurement(result, evaluate, out, new_cases)
     return result
+
+
+def _search_on(search: str, evaluate, many: Callable, base: Comparison) -> tuple:
+    """(evaluate_many, surface) for fit_effects: the surface search's grids on half the seeds
+    where the evaluator offers that (`screening()`: with a run cache, the fit's final
+    evaluation then reuses those runs), the bracket search on all of them."""
+    if search != "surface":
+        return many, None
+    cheap = getattr(evaluate, "screening", lambda: None)()
+    ask = many if cheap is None else _remembered(_as_batch(cheap))
+    return ask, SurfaceSearch(base, dict(base.seeds))
 
 
 def _remembered(many: Callable) -> Callable:

@@ -19,7 +19,8 @@ from ..recording.diagnose_recording import write_diagnose_recording
 from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
 from ..tables import diagnosis_rows, limit_rows, next_measurement_rows, write_tables
-from .diagnose import GRID_POINTS, LIMITS, SCREEN_KEEP, diagnose, planned_evaluations
+from .diagnose import (GRID_POINTS, LIMITS, SCREEN_KEEP, SEARCHES, diagnose,
+                       planned_evaluations)
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
 from .new_cases import planned_runs as new_cases_runs
@@ -31,17 +32,20 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                    seeds: int | None = None, out_dir: Path | None = None,
                    watch: Watcher = Watcher(), limits: str = "auto",
                    screen: bool = False, reuse_settle: bool = False,
-                   new_cases: bool = False) -> dict:
+                   new_cases: bool = False, search: str = SEARCHES[0]) -> dict:
     """`candidates` None: every physics and value effect (effects.default_candidates).
     `limits`: when to scan for what the data could miss (diagnose.LIMITS); `screen`: a
     first look at every candidate before the full fit of the front-runners; `reuse_settle`:
     the search releases every model from the baseline's settled state (engine/settled.py),
     each fitted candidate is then evaluated by the full path; `new_cases`: the two best also
-    run on the cases at other openings when the next measurement is ranked (new_cases.py)."""
+    run on the cases at other openings when the next measurement is ranked (new_cases.py);
+    `search`: how each candidate is fitted (diagnose.SEARCHES, diagnose's module doc)."""
     study, meas = load_study_and_measurements(study_ref, measurements)
     names = default_candidates() if candidates is None else candidates
     if limits not in LIMITS:
         raise InputError("", "--limits", f"{limits!r} is not one of {', '.join(LIMITS)}")
+    if search not in SEARCHES:
+        raise InputError("", "--search", f"{search!r} is not one of {', '.join(SEARCHES)}")
     unknown = [n for n in names if n not in available()]
     if unknown or not names:
         raise InputError("", "--candidates", f"unknown effect(s) {', '.join(unknown)}; "
@@ -55,12 +59,21 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
         if notice:
             watch.notice(notice)
     evaluate = Evaluator(study, meas, settings, seeds=seeds, reuse_settle=reuse_settle)
-    planned = 1 + sum(planned_evaluations(n) for n in names)     # the baseline, the searches
+    planned = 1 + sum(planned_evaluations(n, search) for n in names)   # baseline, searches
+    per_model = evaluate.runs_per_model()
+    grids = sum(len(get_effect(n).params) for n in names) * GRID_POINTS
+    cheap = evaluate.screening()
+    half = per_model if cheap is None else cheap.runs_per_model()
+    if search == "surface":         # the grids (on half the seeds), one final evaluation each
+        planned_runs = per_model * (1 + len(names)) + grids * half
+    else:
+        planned_runs = per_model * planned
     if screen and len(names) > SCREEN_KEEP:                     # the screening's grids
-        planned += sum(len(get_effect(n).params) for n in names) * GRID_POINTS
+        planned += grids
+        planned_runs += grids * half
     if limits == "all":                                         # the scans beside the best
-        planned += sum(len(get_effect(n).params) for n in names) * GRID_POINTS
-    planned_runs = planned * evaluate.runs_per_model()
+        planned += grids
+        planned_runs += grids * per_model
     if new_cases:                                               # both models, new openings
         planned_runs += new_cases_runs(study, seeds)
     steps = [0]
@@ -74,7 +87,8 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
         with watch.runs(planned_runs, "diagnose, at most") as track:
             evaluate.on_batch_run = track.on_run
             result = diagnose(evaluate, names, progress=progress, partial=partial,
-                              limits=limits, screen=screen, new_cases=new_cases)
+                              limits=limits, screen=screen, new_cases=new_cases,
+                              search=search)
     except KeyboardInterrupt:
         path = None if out_dir is None else out_dir / "diagnose.partial.json"
         if path is not None:

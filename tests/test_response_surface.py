@@ -1,0 +1,164 @@
+"""The surface search's fit from a coarse grid (study/response_surface.py), on comparisons
+whose truth is known: each measured value responds smoothly, and not quadratically, to the
+parameter (a tanh in log mu_p over two decades, as a friction that starts to hold a flow back);
+the grid is diagnose's own for plate friction plus the baseline at 0.
+
+What is checked: without noise the minimum is the truth (interpolation error only); with the
+grid's means drawn on two seeds and the measurements with their own noise, the stated one
+sigma covers the truth as often as a one-sigma interval should (the test fails if the sigma is
+too small, and if it is so large that the fits lie ten times closer than it says); a value a
+grid point cannot give does not move the minimum; and the same grid gives the same sigma.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from orepass_app.effects import get_effect
+from orepass_app.study.compare import Comparison, Row, normal_equivalent_z
+from orepass_app.study.diagnose import GRID_POINTS, search_grid
+from orepass_app.study.response_surface import surface_fit
+
+TRUE_MU = 0.012
+VALUES = 12
+FULL_SEEDS = 4
+GRID_SEEDS = 2
+SPREAD = 0.03          # seed-to-seed sd of each value, relative (a quick pass's probes: 2-5%)
+NOISE = 0.02           # the measurements' relative sigma, as synth --noise 0.02
+
+
+def _grid() -> list[float]:
+    return [0.0] + search_grid(get_effect("plate_friction").params["mu_p"], GRID_POINTS)
+
+
+def _response(mu: float, i: int) -> float:
+    """Value i at mu_p: a plateau, a fall around 0.005-0.03, another plateau (m/s)."""
+    centre, depth = 0.008 + 0.001 * (i % 7), 0.25 + 0.02 * (i % 5)
+    x = math.log((mu + 1e-4) / centre)
+    return (0.4 + 0.01 * i) * (1 - depth * (1 + math.tanh(x)) / 2)
+
+
+def _comparison(means: list[float], measured: list[float], seeds: int,
+                missing: int | None = None) -> Comparison:
+    rows = []
+    for i, (m, y) in enumerate(zip(means, measured)):
+        spread = SPREAD * y
+        se = spread / math.sqrt(seeds)
+        sigma = NOISE * y
+        model = None if i == missing else m
+        z = None if model is None else normal_equivalent_z(m - y, sigma, None, se, seeds)
+        rows.append(Row(case="c", quantity="flow_velocity", probe=i, time=None, measured=y,
+                        sigma=sigma, n=None, model=model, model_spread=spread, model_se=se,
+                        seeds_valid=seeds if model is not None else 0, seeds=seeds,
+                        residual=None if model is None else m - y, z=z,
+                        agrees=z is not None and abs(z) < 3, phase="steady flow",
+                        height=None, height_fraction=None, line=10 + i))
+    zs = [r.z for r in rows if r.z is not None]
+    return Comparison(study="s", measurements="m", rows=rows,
+                      score=float(np.mean(np.square(zs))), n_scored=len(zs), band=(0.5, 1.6),
+                      failures=[], seeds={"c": seeds})
+
+
+def _fit(rng: np.random.Generator | None, missing_at: int | None = None):
+    xs = _grid()
+    truth = [_response(TRUE_MU, i) for i in range(VALUES)]
+    measured = [y + (0 if rng is None else rng.normal(0, NOISE * y)) for y in truth]
+    cmps = []
+    for k, x in enumerate(xs):
+        seeds = FULL_SEEDS if k == 0 else GRID_SEEDS
+        means = [_response(x, i) + (0 if rng is None else
+                                    rng.normal(0, SPREAD * _response(x, i) / math.sqrt(seeds)))
+                 for i in range(VALUES)]
+        cmps.append(_comparison(means, measured, seeds, 3 if k == missing_at else None))
+    return surface_fit(xs, cmps, {"c": FULL_SEEDS}, log_ok=True)
+
+
+def test_without_noise_the_minimum_is_the_truth():
+    fit = _fit(None)
+    assert fit.interval[0] < TRUE_MU < fit.interval[1]
+    assert fit.value == pytest.approx(TRUE_MU, rel=0.08)       # a quadratic through a tanh
+
+
+def test_one_sigma_covers_the_truth_as_often_as_it_should():
+    rng = np.random.default_rng(7)
+    fits = [_fit(rng) for _ in range(100)]
+    ok = [f for f in fits if math.isfinite(f.sigma)]
+    assert len(ok) >= 92
+    pulls = np.array([(f.value - TRUE_MU) / f.sigma for f in ok])
+    inside = np.mean(np.abs(pulls) <= 1)
+    # nominal 68%; 100 draws put the share within +-0.09 (2 sd); the interpolation bias and
+    # the chi-square's heavier tails allow a little more on the low side
+    assert 0.55 <= inside <= 0.90, inside
+    assert np.std(pulls) > 0.3          # a sigma ten times too large would pass the above
+    assert np.median([abs(f.value / TRUE_MU - 1) for f in ok]) < 0.35
+
+
+def test_a_value_one_grid_point_cannot_give_does_not_move_the_minimum():
+    clean = _fit(None)
+    holed = _fit(None, missing_at=2)
+    assert holed.value == pytest.approx(clean.value, rel=0.1)
+
+
+def test_the_same_grid_gives_the_same_fit_and_sigma():
+    a, b = _fit(np.random.default_rng(3)), _fit(np.random.default_rng(3))
+    assert (a.value, a.sigma, a.chi2) == (b.value, b.sigma, b.chi2)
+
+
+def test_too_few_or_unordered_points_are_refused():
+    cmp = _comparison([0.4] * VALUES, [0.4] * VALUES, 2)
+    with pytest.raises(ValueError):
+        surface_fit([0.1, 0.2], [cmp, cmp], {"c": 4}, log_ok=True)
+    with pytest.raises(ValueError):
+        surface_fit([0.3, 0.1, 0.2], [cmp, cmp, cmp], {"c": 4}, log_ok=True)
+
+
+class _Smooth:
+    """An evaluator on the values above: plate friction reproduces them at TRUE_MU; wall
+    friction only scales the baseline's values (it cannot make the fall's shape)."""
+
+    def __init__(self):
+        self.batches: list[list] = []
+        self.measured = [_response(TRUE_MU, i) for i in range(VALUES)]
+
+    def __call__(self, effects=()):
+        return self.many([(effects, None)])[0]
+
+    def many(self, models):
+        self.batches.append([tuple(e) for e, _ in models])
+        out = []
+        for effects, _ in models:
+            means = [_response(0.0, i) for i in range(VALUES)]
+            for e in effects:
+                v = dict(e.values)
+                if e.name == "plate_friction":
+                    means = [_response(v["mu_p"], i) for i in range(VALUES)]
+                else:
+                    means = [m * (0.9 + 0.1 * v["scale"]) for m in means]
+            cmp = _comparison(means, self.measured, FULL_SEEDS)
+            for r in cmp.rows:
+                r.agrees = r.z is not None and abs(r.z) <= cmp.z_fail
+            out.append(cmp)
+        return out
+
+
+def test_a_diagnosis_by_the_surface_asks_each_grid_once_and_each_fit_once():
+    """The baseline, every candidate's grid in one batch, then one evaluation at each fit:
+    nothing else (the bracket search asks 4-6 more per candidate); the candidate that can
+    make the data is named, its value the truth within the interpolation's error."""
+    from orepass_app.study.diagnose import diagnose
+
+    ev = _Smooth()
+    res = diagnose(ev, ["plate_friction", "wall_friction"], limits="none")
+    # a fit on a grid point (wall friction at a bound here) is not asked again
+    assert [len(b) for b in ev.batches[:2]] == [1, 2 * GRID_POINTS] and len(ev.batches) == 3
+    v = res["verdict"]
+    assert ev.batches[2][0][0].name == "plate_friction"
+    assert ev.batches[2][0][0].values["mu_p"] == v["params"]["mu_p"]
+    assert v["status"] == "explained" and v["effect"] == "plate_friction", v
+    assert v["params"]["mu_p"] == pytest.approx(TRUE_MU, rel=0.08)
+    best = res["candidates"][0]
+    assert best["effect"] == "plate_friction" and math.isfinite(best["uncertainty"]["mu_p"])
+    assert len(best["path"]) == GRID_POINTS
