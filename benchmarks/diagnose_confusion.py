@@ -12,6 +12,7 @@ finish, so an interrupted sweep resumes where it stopped (entries already there 
     python benchmarks/diagnose_confusion.py --report                # print the matrix only
     python benchmarks/diagnose_confusion.py --no-screen --results results/x.json   # no screening
     python benchmarks/diagnose_confusion.py --reuse-settle ...      # diagnose --reuse-settle
+    python benchmarks/diagnose_confusion.py --no-screen --search bracket --results results/b.json
 
 With screening (diagnose's default) each entry also records the screening: which candidates it
 kept, and the hidden effect's place and BIC distance there (the check that screening never
@@ -56,7 +57,7 @@ DEFAULT_HIDDEN = ["none", "plate_friction:mu_p=0.01", "wall_friction:scale=0.6",
 
 def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
               noise: float, workers: int, screen: bool = True,
-              reuse_settle: bool = False) -> dict:
+              reuse_settle: bool = False, search: str = "surface") -> dict:
     t0 = time.perf_counter()
     effects = () if hidden == "none" else (EffectSpec.parse(hidden, "--hidden"),)
     truth = dataclasses.replace(study.with_effects(effects) if effects else study,
@@ -70,10 +71,13 @@ def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
     # no detection-limit scan: what it costs and finds is benchmarks/detection_limits.py's
     result = diagnose(ev, default_candidates(),
                       progress=lambda s: print(f"    {s}", flush=True), screen=screen,
-                      limits="none")
+                      limits="none", search=search)
     v = result["verdict"]
+    named = next((c for c in result["candidates"] if c["effect"] == v["effect"]), None)
     entry = dict(hidden=hidden, replicate=replicate, status=v["status"], diagnosed=v["effect"],
-                 params=v["params"], indistinguishable=v.get("indistinguishable", []),
+                 params=v["params"], search=search,
+                 uncertainty=named["uncertainty"] if named else {},
+                 indistinguishable=v.get("indistinguishable", []),
                  text=v["text"], baseline_score=result["baseline"]["score"],
                  ranking=[(c["effect"], c["params"], c["score"], c["bic"])
                           for c in result["candidates"]],
@@ -103,6 +107,11 @@ def report(entries: list[dict]) -> str:
     lines.append("")
     for h, err in rec:
         lines.append(f"recovery error {h}: {100 * err:+.0f}%")
+    for e in entries:
+        for k, s in e.get("uncertainty", {}).items():
+            if s is not None and e["params"].get(k):
+                lines.append(f"{e['hidden']}: {k} = {e['params'][k]:.4g} +- {s:.2g} "
+                             f"({e.get('search', 'bracket')} search)")
     amb = [e for e in entries if e.get("indistinguishable")]
     for e in amb:
         lines.append(f"{e['hidden']}: {e['diagnosed']} indistinguishable from "
@@ -133,6 +142,8 @@ def main() -> int:
     ap.add_argument("--reuse-settle", action="store_true",
                     help="steer the search by runs released from the baseline's settle "
                          "(diagnose --reuse-settle)")
+    ap.add_argument("--search", choices=("surface", "bracket"), default="surface",
+                    help="how diagnose fits each candidate (diagnose --search)")
     ap.add_argument("--results", type=Path, default=RESULTS, help="the JSON to resume and write")
     args = ap.parse_args()
     out = args.results
@@ -147,7 +158,7 @@ def main() -> int:
                 print(f"hidden {hidden}, replicate {rep}", flush=True)
                 entries.append(one_entry(study, hidden, rep, args.seeds, args.truth_seeds,
                                          args.noise, args.workers, args.screen,
-                                         args.reuse_settle))
+                                         args.reuse_settle, args.search))
                 print(f"  -> {entries[-1]['status']} {entries[-1]['diagnosed']} "
                       f"{entries[-1]['params']} ({entries[-1]['wall_s']:.0f} s)", flush=True)
                 settings = {k: str(v) if isinstance(v, Path) else v

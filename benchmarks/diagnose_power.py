@@ -20,6 +20,12 @@ and skipped when there):
 - grids: for the same entries, the hidden effect's place when every candidate is judged by
   its coarse grid's best point, at the full seeds and at the screening's half (what any
   grid screening could see; diagnose_power_grids.json).
+- surface: the same entries (or those of --draw-ids) diagnosed by both searches, the bracket
+  (what the detection entries were made with; a replay from the run cache, so nearly free)
+  and the surface (diagnose's default since: its grid's runs are the first half of the
+  bracket's, so it costs the final evaluations): verdicts, fits and their sigmas side by
+  side, and per candidate the chi-square the surface predicted against the one evaluated
+  (diagnose_power_surface.json).
 
 The model's runs do not depend on the measurements, so through the run cache the entries
 share them; a draw costs its truth runs (and, in detection or with --fit-alarms, the fits).
@@ -29,6 +35,7 @@ share them; a draw costs its truth runs (and, in detection or with --fit-alarms,
     python benchmarks/diagnose_power.py --part screening
     python benchmarks/diagnose_power.py --part detection --screen-check   # both as it goes
     python benchmarks/diagnose_power.py --part grids   # the hidden effect's place on the grids
+    python benchmarks/diagnose_power.py --part surface --draw-ids 0   # both searches
     python benchmarks/diagnose_power.py --report
 """
 
@@ -63,6 +70,7 @@ from orepass_app.validation.clogging import wilson_interval  # noqa: E402
 RESULTS = ROOT / "benchmarks" / "results" / "diagnose_power.json"
 SCREENED = ROOT / "benchmarks" / "results" / "diagnose_power_screened.json"
 GRIDS = ROOT / "benchmarks" / "results" / "diagnose_power_grids.json"
+SURFACE = ROOT / "benchmarks" / "results" / "diagnose_power_surface.json"
 PNG = ROOT / "docs" / "validation" / "diagnose_power.png"
 # three strengths per effect, about a factor 2 apart, from about the detection limit at 5%
 # noise (README "What the data could miss") upwards, inside the bounds (a fit at a bound is
@@ -97,21 +105,29 @@ def draw_evaluator(study, hidden: tuple, draw: int, noise: float, seeds: int | N
 
 def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
              truth_seeds: int, workers: int, fit: bool = True,
-             screen: bool = False) -> dict:
+             screen: bool = False, search: str = "bracket") -> dict:
     """One synth + diagnose. `fit` False: no candidate is fitted, so a baseline that fails
     ends "unexplained" at once; whether a draw is an alarm is decided by the baseline alone
     (nothing_missing or not), so the false-alarm rate needs no fits. `screen`: diagnose
-    --screen (the entry then records the screening)."""
+    --screen (the entry then records the screening). `search`: diagnose's (the detection
+    entries were made by the bracket search, so that stays this part's default)."""
     t0 = time.perf_counter()
     ev = draw_evaluator(study, hidden, draw, noise, seeds, truth_seeds, workers)
     result = diagnose(ev, default_candidates() if fit else [], limits="none",
-                      progress=lambda s: print(f"    {s}", flush=True), screen=screen)
+                      progress=lambda s: print(f"    {s}", flush=True), screen=screen,
+                      search=search)
     v = result["verdict"]
+    named = next((c for c in result["candidates"] if c["effect"] == v["effect"]), None)
     out = dict(status=v["status"], diagnosed=v["effect"], params=v["params"], text=v["text"],
                baseline_score=result["baseline"]["score"],
                failing=result["baseline"]["failing"], runs=ev.runs,
                worst_z=result["baseline"]["worst_z"], z_fail=result["baseline"]["z_fail"],
-               wall_s=time.perf_counter() - t0)
+               wall_s=time.perf_counter() - t0, search=search,
+               uncertainty=named["uncertainty"] if named else {},
+               candidates=[dict(effect=c["effect"], params=c["params"], chi2=c["chi2"],
+                                bic=c["bic"], uncertainty=c["uncertainty"],
+                                predicted_chi2=(c.get("surface") or {}).get("predicted_chi2"))
+                           for c in result["candidates"]])
     record = screening_record(result, hidden[0].name if hidden else None)
     if record:
         out["screening"] = record
@@ -245,6 +261,52 @@ def grid_ranking(study, entry: dict, args) -> dict:
     return out
 
 
+def both_searches(study, entry: dict, args) -> dict:
+    """`entry`'s draw diagnosed by the bracket search (a replay from the run cache) and by
+    the surface search."""
+    out = dict(hidden=entry["hidden"], draw=entry["draw"], effect=entry["effect"],
+               value=entry["value"])
+    for search in ("bracket", "surface"):
+        out[search] = one_draw(study, _hidden(entry), entry["draw"], entry["noise"],
+                               args.seeds, args.truth_seeds, args.workers, search=search)
+        print(f"  {search}: {out[search]['status']} {out[search]['diagnosed'] or ''} "
+              f"{out[search]['params']} ({out[search]['wall_s']:.0f} s)", flush=True)
+    out["stored_verdict_replayed"] = (out["bracket"]["status"], out["bracket"]["diagnosed"]) \
+        == (entry["status"], entry["diagnosed"])
+    return out
+
+
+def surface_report(pairs: list[dict]) -> str:
+    """Verdicts and fits of the two searches, and how well the surface predicted each
+    candidate's evaluated chi-square."""
+    if not pairs:
+        return "surface: no entry yet"
+    same = [p for p in pairs if (p["bracket"]["status"], p["bracket"]["diagnosed"])
+            == (p["surface"]["status"], p["surface"]["diagnosed"])]
+    lines = [f"surface against bracket: the same verdict in {len(same)} of {len(pairs)} "
+             f"entries; runs from a cold cache {sum(p['surface']['runs'] for p in pairs)} "
+             f"against {sum(p['bracket']['runs'] for p in pairs)}"]
+    gaps = []
+    for p in pairs:
+        b, s = p["bracket"], p["surface"]
+        text = f"    {p['hidden']} draw {p['draw']}: bracket {b['status']} {b['diagnosed'] or ''}"
+        for label, d in (("", b), ("; surface", s)):
+            if label:
+                text += f"{label} {d['status']} {d['diagnosed'] or ''}"
+            for k, x in d["params"].items():
+                sig = d["uncertainty"].get(k)
+                text += f" {k} {x:.4g}" + (f" +- {sig:.2g}" if sig is not None else "")
+        lines.append(text)
+        gaps += [c["chi2"] - c["predicted_chi2"] for c in s.get("candidates", [])
+                 if c.get("predicted_chi2") is not None]
+    if gaps:
+        g = np.array(gaps)
+        lines.append(f"evaluated minus predicted chi-square over {len(g)} candidates: median "
+                     f"{np.median(g):+.1f}, 90% within {np.percentile(np.abs(g), 90):.1f}, "
+                     f"largest {g[np.argmax(np.abs(g))]:+.1f}")
+    return "\n".join(lines)
+
+
 def grid_report(ranks: list[dict]) -> str:
     if not ranks:
         return "grid ranking: no entry yet"
@@ -316,7 +378,8 @@ def plot(entries: list[dict], replicates: int) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", choices=("false_alarms", "detection", "screening", "grids"),
+    ap.add_argument("--part", choices=("false_alarms", "detection", "screening", "grids",
+                                       "surface"),
                     default="false_alarms")
     ap.add_argument("--draws", type=int, default=10, help="false alarms: draws 0 to N-1")
     ap.add_argument("--draw-ids", type=int, nargs="*", default=None,
@@ -337,6 +400,13 @@ def main() -> int:
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
     entries, checks, ranks = read_entries(RESULTS), read_entries(SCREENED), read_entries(GRIDS)
+    pairs = read_entries(SURFACE)
+    if args.part == "surface" and not args.report:
+        chosen = [e for e in entries if args.draw_ids is None or e["draw"] in args.draw_ids]
+        replay_fitted(chosen, pairs, SURFACE, lambda st, e: both_searches(st, e, args),
+                      "surface")
+        print(surface_report(pairs))
+        return 0
     if args.part == "grids" and not args.report:
         replay_fitted(entries, ranks, GRIDS, lambda st, e: grid_ranking(st, e, args), "grids")
         print(grid_report(ranks))
@@ -373,6 +443,7 @@ def main() -> int:
     print(report(entries))
     print(screening_report(checks))
     print(grid_report(ranks))
+    print(surface_report(pairs))
     return 0
 
 

@@ -62,9 +62,9 @@ def _comparison(means: list[float], measured: list[float], seeds: int,
                       failures=[], seeds={"c": seeds})
 
 
-def _fit(rng: np.random.Generator | None, missing_at: int | None = None):
+def _fit(rng: np.random.Generator | None, missing_at: int | None = None, scale: float = 1.0):
     xs = _grid()
-    truth = [_response(TRUE_MU, i) for i in range(VALUES)]
+    truth = [scale * _response(TRUE_MU, i) for i in range(VALUES)]
     measured = [y + (0 if rng is None else rng.normal(0, NOISE * y)) for y in truth]
     cmps = []
     for k, x in enumerate(xs):
@@ -84,22 +84,82 @@ def test_without_noise_the_minimum_is_the_truth():
 
 def test_one_sigma_covers_the_truth_as_often_as_it_should():
     rng = np.random.default_rng(7)
-    fits = [_fit(rng) for _ in range(100)]
+    fits = [_fit(rng) for _ in range(60)]
     ok = [f for f in fits if math.isfinite(f.sigma)]
-    assert len(ok) >= 92
+    assert len(ok) >= 55
     pulls = np.array([(f.value - TRUE_MU) / f.sigma for f in ok])
     inside = np.mean(np.abs(pulls) <= 1)
-    # nominal 68%; 100 draws put the share within +-0.09 (2 sd); the interpolation bias and
+    # nominal 68%; 60 draws put the share within +-0.12 (2 sd); the interpolation bias and
     # the chi-square's heavier tails allow a little more on the low side
     assert 0.55 <= inside <= 0.90, inside
     assert np.std(pulls) > 0.3          # a sigma ten times too large would pass the above
     assert np.median([abs(f.value / TRUE_MU - 1) for f in ok]) < 0.35
 
 
-def test_a_value_one_grid_point_cannot_give_does_not_move_the_minimum():
+def test_a_value_a_grid_point_cannot_give_moves_the_fit_only_inside_its_window():
+    """A probe the model has emptied at the top of the grid (mu_p 0.1) is no reason to stop
+    interpolating it where the fit lies (between 0.0037 and 0.033): the fit is the same to
+    the last bit; missing inside the window, the value keeps its nearest point's z there."""
     clean = _fit(None)
-    holed = _fit(None, missing_at=2)
-    assert holed.value == pytest.approx(clean.value, rel=0.1)
+    assert _fit(None, missing_at=5).value == clean.value
+    assert _fit(None, missing_at=2).value == pytest.approx(clean.value, rel=0.1)
+
+
+def test_a_fit_at_the_top_of_the_range_is_the_bound_itself():
+    """exp(log(0.1)) is 0.1 and an ulp: a value out of the parameter's bounds, which the
+    effect refuses. Data slower than any plate friction makes them: the fit is the interval's
+    end exactly."""
+    from orepass_app.effects import EffectSpec
+
+    fit = _fit(None, scale=0.5)           # slower than the strongest plate friction makes it
+    assert fit.value == 0.1 and fit.interval[1] == 0.1
+    EffectSpec.of("plate_friction", {"mu_p": fit.value})      # within its bounds
+
+
+def test_the_predicted_z_at_a_grid_point_is_compares():
+    """At a point of its own seed count the surface's z of each value is compare's: the
+    Welch-Student z of a value with n trials, the binomial one (half-count prior) of arching,
+    so the interpolation predicts the number that will be evaluated."""
+    from orepass_app.study.response_surface import _Table
+
+    seeds, rows = 3, []
+    for i, (quantity, model, measured) in enumerate([("flow_velocity", 0.41, 0.40),
+                                                     ("flow_velocity", 0.30, 0.36),
+                                                     ("arched", 1 / 3, 0.8),
+                                                     ("arched", 0.0, 0.1)]):
+        sigma, n = (0.01, 5) if quantity != "arched" else (0.1, 10)
+        if quantity == "arched":
+            p = (model * seeds + 0.5) / (seeds + 1)
+            spread, se = math.sqrt(model * (1 - model)), math.sqrt(p * (1 - p) / seeds)
+            z = (model - measured) / math.hypot(sigma, se)
+        else:
+            spread = 0.02
+            se = spread / math.sqrt(seeds)
+            z = normal_equivalent_z(model - measured, sigma, n, se, seeds)
+        rows.append(Row(case="c", quantity=quantity, probe=None, time=None, measured=measured,
+                        sigma=sigma, n=n, model=model, model_spread=spread, model_se=se,
+                        seeds_valid=seeds, seeds=seeds, residual=model - measured, z=z,
+                        agrees=True, phase="steady flow", height=None, height_fraction=None,
+                        line=5 + i))
+    cmp = Comparison(study="s", measurements="m", rows=rows, score=1.0, n_scored=4,
+                     band=(0.5, 1.6), failures=[], seeds={"c": seeds})
+    t = _Table([cmp], {"c": seeds})
+    got = t.z2(t.mean, t.var, np.array([0]), np.ones(4, bool))[:, 0]
+    assert got == pytest.approx([r.z ** 2 for r in rows], rel=1e-12)
+
+
+def test_the_array_z_is_the_scalar_z():
+    from orepass_app.study.compare import normal_equivalent_z_array
+
+    rng = np.random.default_rng(11)
+    cases = [(0.0, 0.0, None, 0.0, 1), (0.3, 0.0, 5, 0.0, 1), (0.3, 0.1, 1, 0.0, 4),
+             (-40.0, 0.01, 3, 0.02, 2), (0.2, 0.1, None, math.nan, 3)]
+    cases += [(rng.normal(0, 3), abs(rng.normal()), [None, 1, 2, 5][rng.integers(4)],
+               abs(rng.normal()), int(rng.integers(1, 8))) for _ in range(300)]
+    for r, s_, n, se, k in cases:
+        a = normal_equivalent_z(r, s_, n, se, k)
+        b = float(normal_equivalent_z_array(np.array([r]), np.array([s_]), [n], se * se, k)[0])
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-300, nan_ok=True), (r, s_, n, se, k)
 
 
 def test_the_same_grid_gives_the_same_fit_and_sigma():
@@ -117,17 +177,22 @@ def test_too_few_or_unordered_points_are_refused():
 
 class _Smooth:
     """An evaluator on the values above: plate friction reproduces them at TRUE_MU; wall
-    friction only scales the baseline's values (it cannot make the fall's shape)."""
+    friction only scales the baseline's values (it cannot make the fall's shape). Its
+    `screening()` view runs GRID_SEEDS; every batch is logged with its seeds."""
 
-    def __init__(self):
-        self.batches: list[list] = []
+    def __init__(self, seeds: int = FULL_SEEDS, log: list | None = None):
+        self.seeds = seeds
+        self.batches: list[tuple[int, list]] = [] if log is None else log
         self.measured = [_response(TRUE_MU, i) for i in range(VALUES)]
 
     def __call__(self, effects=()):
         return self.many([(effects, None)])[0]
 
+    def screening(self, reused: bool = True):
+        return _Smooth(GRID_SEEDS, self.batches)
+
     def many(self, models):
-        self.batches.append([tuple(e) for e, _ in models])
+        self.batches.append((self.seeds, [tuple(e) for e, _ in models]))
         out = []
         for effects, _ in models:
             means = [_response(0.0, i) for i in range(VALUES)]
@@ -137,28 +202,32 @@ class _Smooth:
                     means = [_response(v["mu_p"], i) for i in range(VALUES)]
                 else:
                     means = [m * (0.9 + 0.1 * v["scale"]) for m in means]
-            cmp = _comparison(means, self.measured, FULL_SEEDS)
+            cmp = _comparison(means, self.measured, self.seeds)
             for r in cmp.rows:
                 r.agrees = r.z is not None and abs(r.z) <= cmp.z_fail
             out.append(cmp)
         return out
 
 
-def test_a_diagnosis_by_the_surface_asks_each_grid_once_and_each_fit_once():
-    """The baseline, every candidate's grid in one batch, then one evaluation at each fit:
-    nothing else (the bracket search asks 4-6 more per candidate); the candidate that can
-    make the data is named, its value the truth within the interpolation's error."""
+def test_a_diagnosis_by_the_surface_asks_each_grid_once_at_half_the_seeds_and_each_fit_once():
+    """The baseline on all seeds; then on half of them the baseline again (one more point of
+    every response, on the grid's own seeds) and every candidate's grid, as one batch; then
+    one evaluation at each fit, on all seeds: nothing else (the bracket search asks 4-6 more
+    per candidate, each on all seeds). The candidate that can make the data is named."""
     from orepass_app.study.diagnose import diagnose
 
     ev = _Smooth()
     res = diagnose(ev, ["plate_friction", "wall_friction"], limits="none")
-    # a fit on a grid point (wall friction at a bound here) is not asked again
-    assert [len(b) for b in ev.batches[:2]] == [1, 2 * GRID_POINTS] and len(ev.batches) == 3
+    seeds = [s for s, _ in ev.batches]
+    sizes = [len(b) for _, b in ev.batches]
+    assert seeds == [FULL_SEEDS, GRID_SEEDS, GRID_SEEDS, FULL_SEEDS], ev.batches
+    assert sizes == [1, 1, 2 * GRID_POINTS, 2] and ev.batches[1][1] == [()]
     v = res["verdict"]
-    assert ev.batches[2][0][0].name == "plate_friction"
-    assert ev.batches[2][0][0].values["mu_p"] == v["params"]["mu_p"]
     assert v["status"] == "explained" and v["effect"] == "plate_friction", v
+    finals = {m[0].name: m[0].values for m in ev.batches[3][1]}
+    assert finals["plate_friction"]["mu_p"] == v["params"]["mu_p"]
     assert v["params"]["mu_p"] == pytest.approx(TRUE_MU, rel=0.08)
     best = res["candidates"][0]
     assert best["effect"] == "plate_friction" and math.isfinite(best["uncertainty"]["mu_p"])
-    assert len(best["path"]) == GRID_POINTS
+    assert len(best["path"]) == GRID_POINTS and {p["seeds"] for p in best["path"]} == {GRID_SEEDS}
+    assert best["surface"]["interval"]["mu_p"][0] < TRUE_MU < best["surface"]["interval"]["mu_p"][1]

@@ -73,6 +73,9 @@ class Candidate:
     breaks: list[int]                   # lines agreeing before, failing now
     path: list[dict] = field(default_factory=list)   # every evaluation: params, score
     at_bound: list[str] = field(default_factory=list)  # parameters fitted at a bound
+    # the surface search's own prediction for the fit (its chi-square at the full seeds, the
+    # interval searched), to set against the evaluation's chi2: how far the grid alone sees
+    surface: dict | None = None
 
     def to_json_dict(self) -> dict:
         return asdict(self)
@@ -138,6 +141,7 @@ class SurfaceSearch:
     fit will be evaluated on."""
     baseline: Comparison | None
     full_seeds: dict[str, int]
+    fits: dict = field(default_factory=dict)     # candidate -> {param: SurfaceFit}, as made
 
 
 def fit_effects(names: list[str], evaluate_many: Callable,
@@ -209,6 +213,7 @@ class _Search:
         points.sort(key=lambda t: t[0])
         fit = surface_fit([x for x, _ in points], [c for _, c in points],
                           self.surface.full_seeds, p.acts_over_decades)
+        self.surface.fits.setdefault(self.name, {})[key] = fit
         return fit.value, fit.sigma
 
     def _steps(self, start: dict[str, float]):
@@ -300,6 +305,8 @@ def diagnose(evaluate: Callable, candidates: list[str],
     ask, surface = _search_on(search, evaluate, many, base) if names else (many, None)
     fits = fit_effects(names, ask, progress=progress, surface=surface,
                        searching=partial.setdefault("searching", {}))
+    # kept until each fit's evaluation comes back: an interrupt there keeps the searches
+    partial["searching"] = {n: list(fits[n][2]) for n in names}
     # each fit evaluated by the full path (every model settled with its own effects), where
     # the search went by the released one (Evaluator.reuse_settle)
     full = getattr(evaluate, "full_path", lambda: evaluate)()
@@ -315,8 +322,10 @@ def diagnose(evaluate: Callable, candidates: list[str],
                              fixes=sorted(base_failing - failing),
                              leaves=sorted(base_failing & failing),
                              breaks=sorted(failing - base_failing), path=path,
-                             at_bound=bounds_reached(name, params)))
+                             at_bound=bounds_reached(name, params),
+                             surface=_surface_record(surface, name)))
         partial.setdefault("candidates", []).append(out[-1].to_json_dict())
+        partial["searching"].pop(name, None)
     out.sort(key=lambda c: c.bic)
     result = dict(baseline=baseline, candidates=[c.to_json_dict() for c in out],
                   verdict=verdict(baseline, out, band))
@@ -329,15 +338,29 @@ def diagnose(evaluate: Callable, candidates: list[str],
     return result
 
 
+def _surface_record(surface: SurfaceSearch | None, name: str) -> dict | None:
+    """A candidate's surface fit as JSON: per parameter the interval searched, and the
+    chi-square the surface predicted at the fit (the last parameter's: the whole fit's)."""
+    fits = None if surface is None else surface.fits.get(name)
+    if not fits:
+        return None
+    last = list(fits.values())[-1]
+    return dict(predicted_chi2=last.chi2,
+                interval={k: list(f.interval) for k, f in fits.items()})
+
+
 def _search_on(search: str, evaluate, many: Callable, base: Comparison) -> tuple:
-    """(evaluate_many, surface) for fit_effects: the surface search's grids on half the seeds
-    where the evaluator offers that (`screening()`: with a run cache, the fit's final
-    evaluation then reuses those runs), the bracket search on all of them."""
+    """(evaluate_many, surface) for fit_effects: the surface search's grids, and the baseline
+    as one more point of them, on half the seeds where the evaluator offers that
+    (`screening(reused=False)`; the same seeds at every point, so the points differ by their
+    physics, not their luck); the bracket search on all of them."""
     if search != "surface":
         return many, None
-    cheap = getattr(evaluate, "screening", lambda: None)()
-    ask = many if cheap is None else _remembered(_as_batch(cheap))
-    return ask, SurfaceSearch(base, dict(base.seeds))
+    cheap = getattr(evaluate, "screening", lambda **_: None)(reused=False)
+    if cheap is None:
+        return many, SurfaceSearch(base, dict(base.seeds))
+    ask = _remembered(_as_batch(cheap))
+    return ask, SurfaceSearch(ask([((), None)])[0], dict(base.seeds))
 
 
 def _remembered(many: Callable) -> Callable:

@@ -62,15 +62,16 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     planned = 1 + sum(planned_evaluations(n, search) for n in names)   # baseline, searches
     per_model = evaluate.runs_per_model()
     grids = sum(len(get_effect(n).params) for n in names) * GRID_POINTS
-    cheap = evaluate.screening()
+    cheap = evaluate.screening(reused=search == "bracket")
     half = per_model if cheap is None else cheap.runs_per_model()
-    if search == "surface":         # the grids (on half the seeds), one final evaluation each
-        planned_runs = per_model * (1 + len(names)) + grids * half
+    if search == "surface":         # the grids and the baseline on half the seeds, each fit
+        planned_runs = per_model * (1 + len(names)) + (grids + 1) * half
     else:
         planned_runs = per_model * planned
     if screen and len(names) > SCREEN_KEEP:                     # the screening's grids
+        screened = evaluate.screening()
         planned += grids
-        planned_runs += grids * half
+        planned_runs += grids * (per_model if screened is None else screened.runs_per_model())
     if limits == "all":                                         # the scans beside the best
         planned += grids
         planned_runs += grids * per_model

@@ -88,16 +88,17 @@ class Evaluator:
             return self
         return dataclasses.replace(self, reuse_settle=False, cache={}, runs=0, _parent=self)
 
-    def screening(self) -> "Evaluator | None":
-        """A cheaper view for a first look (diagnose's screening): the same study,
-        measurements and settings on the first half of the seeds (at least SCREEN_MIN_SEEDS,
-        so every case keeps a spread of its own). Those seeds are this evaluator's first
-        ones, so its later runs of the same models come from the run cache. None when that
-        saves nothing: a case with fewer seeds than twice the minimum, or no run cache (the
-        screened runs would run again)."""
+    def screening(self, reused: bool = True) -> "Evaluator | None":
+        """A cheaper view for a first look (diagnose's screening and the surface search's
+        grids): the same study, measurements and settings on the first half of the seeds (at
+        least SCREEN_MIN_SEEDS, so every case keeps a spread of its own). Those seeds are this
+        evaluator's first ones, so its later runs of the same models come from the run cache.
+        None when that saves nothing: a case with fewer seeds than twice the minimum, or,
+        where the screened runs are `reused` by later full evaluations of the same models, no
+        run cache (they would run again)."""
         fewest = min(len(self.study.seeds(c, self.seeds)) for c in self.study.cases)
         seeds = max(SCREEN_MIN_SEEDS, fewest // 2)
-        if self.settings.cache is None or seeds >= fewest:
+        if (reused and self.settings.cache is None) or seeds >= fewest:
             return None
         return dataclasses.replace(self, seeds=seeds, cache={}, runs=0, scatter=None,
                                    _piloted=True, _parent=self)

@@ -12,9 +12,10 @@ grid can then run on half the seeds, and the fit is evaluated once, on all of th
 (diagnose's final evaluation, whose numbers the verdict uses).
 
 The uncertainty is the curvature of the predicted chi-square (delta chi^2 = 1) and the
-scatter of the minimum when the grid's means are redrawn within their standard errors
-(a parametric bootstrap, from a seeded generator), added in quadrature: a grid on two seeds
-places the minimum less well than the data alone would.
+scatter of the fit when the grid's means are redrawn within their standard errors and the
+fit made again, the choice of the best grid point included (a parametric bootstrap, from a
+seeded generator), added in quadrature: a grid on two seeds places the minimum less well
+than the data alone would.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 
 from .compare import Comparison, normal_equivalent_z_array
 from .objective import MISSING_Z
@@ -45,65 +47,34 @@ def surface_fit(xs: list[float], cmps: list[Comparison], full_seeds: dict[str, i
     """The minimum of the chi-square predicted from comparisons `cmps` at parameter values
     `xs` (ascending, at least three), for an ensemble of `full_seeds[case]` seeds per case.
     `log_ok`: the parameter acts over decades, so interpolate in log where all three points
-    are positive."""
+    are positive. The value returned lies in the interval searched, its ends exactly."""
     if len(xs) < 3 or len(xs) != len(cmps) or list(xs) != sorted(xs):
         raise ValueError("surface_fit needs three or more ascending points, one comparison each")
     table = _Table(cmps, full_seeds)
-    node_chi = [float(np.sum(table.z2(table.mean[:, k], table.var[:, k], k)))
-                for k in range(len(xs))]
-    i = int(np.argmin(node_chi))
-    j = min(max(i - 1, 0), len(xs) - 3)          # the three points interpolated through
-    nodes = np.array(xs[j:j + 3], dtype=float)
-    lo, hi = xs[max(i - 1, 0)], xs[min(i + 1, len(xs) - 1)]
-    log = log_ok and nodes[0] > 0
-    g = np.log if log else (lambda v: np.asarray(v, dtype=float))
-    u_nodes = g(nodes)
-    dense_u = np.linspace(float(g(lo)), float(g(hi)), DENSE)
-    weights = _lagrange(u_nodes, dense_u)                       # (DENSE, 3)
-    near = np.abs(dense_u[:, None] - u_nodes[None, :]).argmin(axis=1) + j
-
-    def predicted(means: np.ndarray, u: np.ndarray = dense_u) -> np.ndarray:
-        """Predicted chi-square at coordinates u for node means (values x 3)."""
-        w = weights if u is dense_u else _lagrange(u_nodes, u)
-        mean = means @ w.T                                      # (values, len(u))
-        var = np.clip(table.var[:, j:j + 3] @ w.T, 0.0, None)
-        nearest = near if u is dense_u else \
-            np.abs(u[:, None] - u_nodes[None, :]).argmin(axis=1) + j
-        return table.z2(mean, var, nearest).sum(axis=0)
-
-    def minimum(means: np.ndarray) -> tuple[float, float, np.ndarray]:
-        """(u, chi-square) of the predicted minimum: the dense grid's best point, or the
-        vertex of the parabola through it and its neighbours where that is lower; and the
-        dense curve."""
-        chi = predicted(means)
-        b = int(np.argmin(chi))
-        if 0 < b < DENSE - 1:
-            (u0, u1, u2), (c0, c1, c2) = dense_u[b - 1:b + 2], chi[b - 1:b + 2]
-            bend = c0 - 2 * c1 + c2
-            if bend > 0:
-                u = u1 + 0.5 * (u1 - u0) * (c0 - c2) / bend
-                at = float(predicted(means, np.array([u]))[0])
-                if at < chi[b]:
-                    return float(u), at, chi
-        return float(dense_u[b]), float(chi[b]), chi
-
-    means = table.mean[:, j:j + 3]
-    u_best, chi_best, chi = minimum(means)
-    value = float(np.exp(u_best) if log else u_best)
-    curvature = _curvature_sigma(dense_u, chi, chi_best)
+    win = _Window(table, [float(x) for x in xs], table.mean, log_ok)
+    u_best, chi_best, chi = win.minimum(table.mean)
+    value = win.value(u_best)
+    curvature = _curvature_sigma(win.dense, chi, chi_best)
+    if win.log:
+        curvature *= value
+    # the grid's means redrawn within their standard errors, and the whole fit made again
+    # (the best grid point, so the window, may change too)
     rng = np.random.default_rng(REDRAW_SEED)
-    se = np.sqrt(table.se2[:, j:j + 3])
-    redrawn = [minimum(means + rng.standard_normal(se.shape) * se)[0] for _ in range(REDRAWS)]
-    spread = float(np.std(redrawn))
-    sigma_u = math.hypot(curvature, spread) if math.isfinite(curvature) else math.nan
-    sigma = value * sigma_u if log else sigma_u
-    return SurfaceFit(value=value, sigma=float(sigma), chi2=chi_best,
-                      interval=(float(lo), float(hi)))
+    se = np.sqrt(table.se2)
+    redrawn = []
+    for _ in range(REDRAWS):
+        means = table.mean + rng.standard_normal(se.shape) * se
+        other = _Window(table, win.xs, means, log_ok)
+        redrawn.append(other.value(other.minimum(means)[0]))
+    sigma = math.hypot(curvature, float(np.std(redrawn))) if math.isfinite(curvature) \
+        else math.nan
+    return SurfaceFit(value=value, sigma=float(sigma), chi2=chi_best, interval=win.interval)
 
 
 class _Table:
-    """The comparisons' values as arrays, one row per measured line: the model's mean, its
-    variance over seeds, the standard error the grid's mean had, and what a row's z needs."""
+    """The comparisons' values as arrays, one row per measured line (rows align by line:
+    a comparison lists them worst first): the model's mean, its variance over seeds, the
+    standard error the point's mean had, and what a row's z needs."""
 
     def __init__(self, cmps: list[Comparison], full_seeds: dict[str, int]):
         lines = sorted(r.line for r in cmps[0].rows)
@@ -127,39 +98,84 @@ class _Table:
                 self.var[i, k] = spread ** 2
                 self.se2[i, k] = r.model_se ** 2 if math.isfinite(r.model_se) else 0.0
                 self.valid_share[i, k] = r.seeds_valid / max(1, r.seeds)
-        self.measured = np.array([first[x].measured for x in lines])
-        self.sigma = np.array([first[x].sigma for x in lines])
+        self.measured = np.array([first[x].measured for x in lines])[:, None]
+        self.sigma = np.array([first[x].sigma for x in lines])[:, None]
         self.n = [first[x].n for x in lines]
-        self.arched = np.array([first[x].quantity == "arched" for x in lines])
+        self.arched = np.array([first[x].quantity == "arched" for x in lines])[:, None]
         self.full = np.array([full_seeds.get(first[x].case, first[x].seeds) for x in lines],
-                             dtype=float)
-        # a value some point cannot give is not interpolated: it keeps the nearest point's z
-        self.smooth = self.given.all(axis=1)
+                             dtype=float)[:, None]
 
-    def z2(self, mean: np.ndarray, var: np.ndarray, node) -> np.ndarray:
-        """z^2 of every value for model means `mean` and seed variances `var` (values, ...)
-        at the full seeds; `node`: the grid point (or, per column, the nearest one) whose own
-        z a value that cannot be interpolated keeps."""
-        share = self.valid_share[:, node]
-        k = np.maximum(1.0, np.round(self.full.reshape(-1, *[1] * (mean.ndim - 1)) * share))
-        se2 = var / k
-        sigma = self.sigma.reshape(-1, *[1] * (mean.ndim - 1))
-        residual = mean - self.measured.reshape(sigma.shape)
-        z = normal_equivalent_z_array(residual, sigma, self.n, se2, k)
-        plain = residual / np.sqrt(sigma ** 2 + se2)
-        arched = self.arched.reshape(sigma.shape)
-        z = np.where(arched, plain, z)
-        kept = self.z_node[:, node]
-        smooth = self.smooth.reshape(sigma.shape)
-        return np.where(smooth, z ** 2, kept ** 2)
+    def z2(self, mean: np.ndarray, var: np.ndarray, node, smooth: np.ndarray) -> np.ndarray:
+        """z^2 of every value (values x points) for model means `mean` and seed variances
+        `var` at the full seeds, as compare computes it (Welch-Student for a value, the
+        binomial standard error with its half-count prior for arching); `node`: the grid
+        point (per column) whose own z a value keeps where `smooth` (values,) is False, the
+        values some point of the interpolation cannot give."""
+        k = np.maximum(1.0, np.round(self.full * self.valid_share[:, node]))
+        residual = mean - self.measured
+        z = normal_equivalent_z_array(residual, self.sigma[:, 0], self.n, var / k, k)
+        share = np.clip(mean, 0.0, 1.0)
+        p = (share * k + 0.5) / (k + 1.0)
+        arched = (share - self.measured) / np.sqrt(self.sigma ** 2 + p * (1 - p) / k)
+        z = np.where(self.arched, arched, z)
+        return np.where(smooth[:, None], z ** 2, self.z_node[:, node] ** 2)
 
 
-def _lagrange(nodes: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Weights of the quadratic through three nodes at each u: value(u) = weights @ values."""
-    a, b, c = nodes
-    return np.stack([(u - b) * (u - c) / ((a - b) * (a - c)),
-                     (u - a) * (u - c) / ((b - a) * (b - c)),
-                     (u - a) * (u - b) / ((c - a) * (c - b))], axis=1)
+class _Window:
+    """The three grid points interpolated through, around the best one for node means
+    `means`, and the dense coordinates between the best point's neighbours."""
+
+    def __init__(self, table: _Table, xs: list[float], means: np.ndarray, log_ok: bool):
+        self.table, self.xs = table, xs
+        cols = np.arange(len(xs))
+        node_chi = table.z2(means, table.var, cols, np.ones(len(table.n), bool))
+        node_chi = np.where(table.given, node_chi, table.z_node ** 2).sum(axis=0)
+        i = int(np.argmin(node_chi))
+        self.j = j = min(max(i - 1, 0), len(xs) - 3)
+        nodes = np.array(xs[j:j + 3])
+        self.interval = (xs[max(i - 1, 0)], xs[min(i + 1, len(xs) - 1)])
+        self.log = log_ok and nodes[0] > 0
+        self.u_nodes = self._u(nodes)
+        self.dense = np.linspace(*self._u(np.array(self.interval)), DENSE)
+        self.smooth = table.given[:, j:j + 3].all(axis=1)
+
+    def _u(self, x: np.ndarray) -> np.ndarray:
+        return np.log(x) if self.log else np.asarray(x, dtype=float)
+
+    def value(self, u: float) -> float:
+        """The parameter at coordinate u: the interval's ends exactly, nothing beyond them
+        (exp(log(0.1)) is 0.1 and a few ulps: out of a parameter's bounds)."""
+        lo, hi = self.interval
+        if u <= self.dense[0]:
+            return lo
+        if u >= self.dense[-1]:
+            return hi
+        return float(min(max(math.exp(u) if self.log else u, lo), hi))
+
+    def predicted(self, means: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The predicted chi-square at coordinates u for node means `means`."""
+        j = self.j
+        near = np.abs(u[:, None] - self.u_nodes[None, :]).argmin(axis=1) + j
+        mean = PchipInterpolator(self.u_nodes, means[:, j:j + 3], axis=1)(u)
+        var = PchipInterpolator(self.u_nodes, self.table.var[:, j:j + 3], axis=1)(u)
+        return self.table.z2(mean, var, near, self.smooth).sum(axis=0)
+
+    def minimum(self, means: np.ndarray) -> tuple[float, float, np.ndarray]:
+        """(u, chi-square) of the predicted minimum: the dense grid's best point, or the
+        vertex of the parabola through it and its neighbours where that is lower; and the
+        dense curve."""
+        u_all = self.dense
+        chi = self.predicted(means, u_all)
+        b = int(np.argmin(chi))
+        if 0 < b < DENSE - 1:
+            (u0, u1, _), (c0, c1, c2) = u_all[b - 1:b + 2], chi[b - 1:b + 2]
+            bend = c0 - 2 * c1 + c2
+            if bend > 0:
+                u = u1 + 0.5 * (u1 - u0) * (c0 - c2) / bend
+                at = float(self.predicted(means, np.array([u]))[0])
+                if at < chi[b]:
+                    return float(u), at, chi
+        return float(u_all[b]), float(chi[b]), chi
 
 
 def _curvature_sigma(u: np.ndarray, chi: np.ndarray, chi_min: float) -> float:
