@@ -57,7 +57,7 @@ DEFAULT_HIDDEN = ["none", "plate_friction:mu_p=0.01", "wall_friction:scale=0.6",
 
 def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
               noise: float, workers: int, screen: bool = True,
-              reuse_settle: bool = False, search: str = "surface") -> dict:
+              reuse_settle: bool = False, search: str = "bracket") -> dict:
     t0 = time.perf_counter()
     effects = () if hidden == "none" else (EffectSpec.parse(hidden, "--hidden"),)
     truth = dataclasses.replace(study.with_effects(effects) if effects else study,
@@ -142,7 +142,7 @@ def main() -> int:
     ap.add_argument("--reuse-settle", action="store_true",
                     help="steer the search by runs released from the baseline's settle "
                          "(diagnose --reuse-settle)")
-    ap.add_argument("--search", choices=("surface", "bracket"), default="surface",
+    ap.add_argument("--search", choices=("bracket", "surface"), default="bracket",
                     help="how diagnose fits each candidate (diagnose --search)")
     ap.add_argument("--results", type=Path, default=RESULTS, help="the JSON to resume and write")
     args = ap.parse_args()

@@ -171,7 +171,7 @@ def diagnose(study: str | Path | Study, measurements=None, candidates: list[str]
              *, seeds: int | None = None, out_dir: str | Path | None = None,
              watch: Watcher | None = None, settings: RunSettings | None = None,
              limits: str = "auto", screen: bool = False, reuse_settle: bool = False,
-             new_cases: bool = False, search: str = "surface", **runner) -> Diagnosis:
+             new_cases: bool = False, search: str = "bracket", **runner) -> Diagnosis:
     """Which effect is missing: each candidate (default: every physics and value effect)
     fitted within its bounds, ranked by BIC, and a verdict. `limits`: "auto" scans every
     candidate after a nothing_missing verdict for the largest value the data could miss,
@@ -183,9 +183,11 @@ def diagnose(study: str | Path | Study, measurements=None, candidates: list[str]
     released from the baseline's settled state instead of settling their own; each fitted
     candidate is evaluated again by the full path for the verdict. `new_cases`: where the
     two best are close, also run both on the study's cases at other openings (x0.75, x1.5)
-    and rank what those new cases would show. `search`: "surface" (each candidate fitted
-    from its coarse grid on half the seeds, then evaluated once on all) or "bracket" (the
-    grid refined by golden-section steps on all the seeds)."""
+    and rank what those new cases would show. `search`: "bracket" (the default: the
+    coarse grid refined by golden-section steps on all the seeds) or "surface" (each
+    candidate fitted from its grid on half the seeds, then evaluated once on all: 2.8x
+    faster on the quick study, but there it named plate friction for a hidden cohesion and
+    its fits came out 16-33% low)."""
     from .study.diagnose_study import diagnose_study
 
     return Diagnosis(diagnose_study(study, measurements, candidates,

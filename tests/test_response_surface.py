@@ -217,7 +217,7 @@ def test_a_diagnosis_by_the_surface_asks_each_grid_once_at_half_the_seeds_and_ea
     from orepass_app.study.diagnose import diagnose
 
     ev = _Smooth()
-    res = diagnose(ev, ["plate_friction", "wall_friction"], limits="none")
+    res = diagnose(ev, ["plate_friction", "wall_friction"], limits="none", search="surface")
     seeds = [s for s, _ in ev.batches]
     sizes = [len(b) for _, b in ev.batches]
     assert seeds == [FULL_SEEDS, GRID_SEEDS, GRID_SEEDS, FULL_SEEDS], ev.batches

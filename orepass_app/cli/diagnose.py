@@ -101,12 +101,14 @@ def diagnose_cmd(
                                    "study's cases at 0.75 and 1.5 times their opening (a "
                                    "pass's width, a silo's orifice) and rank what those new "
                                    "cases would show (2 models x cases x 2 x seeds new runs)."),
-    search: str = typer.Option("surface", "--search", help="How each candidate is fitted: "
-                               "surface (its coarse grid of 5 points on half the seeds, each "
-                               "measured value's response interpolated and the predicted "
-                               "chi-square minimised, then one evaluation on all the seeds) "
-                               "or bracket (the grid refined by 4-6 golden-section steps on "
-                               "all the seeds: about 2.5x the runs)."),
+    search: str = typer.Option("bracket", "--search", help="How each candidate is fitted: "
+                               "bracket (the default: a coarse grid of 5 points refined by "
+                               "4-6 golden-section steps, all on all the seeds) or surface "
+                               "(the grid on half the seeds, each measured value's response "
+                               "interpolated and the predicted chi-square minimised, then "
+                               "one evaluation on all the seeds: about 0.4x the runs, but on "
+                               "the quick study it named plate friction for a hidden "
+                               "cohesion and its fits came out 16-33% low)."),
     *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""

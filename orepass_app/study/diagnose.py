@@ -1,13 +1,17 @@
 """Which physical effect is missing? Calibrate each candidate, rank them by evidence.
 
 For every candidate effect its parameters are fitted within their physical bounds, all on the
-same seeds (common random numbers). The default search ("surface") runs a coarse grid over the
-bounds, on half the seeds where the run cache makes the rest cheap later, interpolates every
-measured value's response through the three points around the best and takes the minimum of
-the chi-square that response predicts at the full seeds (response_surface.py); the fit is then
-evaluated once on all the seeds. The older search ("bracket") refines the grid's best bracket by
-golden-section steps on chi-square itself, on all the seeds: 4-6 more evaluations per
-candidate. Candidates are ranked by the
+same seeds (common random numbers). The default search ("bracket") runs a coarse grid over the
+bounds and refines the best point's bracket by golden-section steps on chi-square itself, all
+on all the seeds. The surface search ("surface", opt-in) runs the grid and the baseline on half
+the seeds, interpolates every measured value's response through the three points around the
+best and takes the minimum of the chi-square that response predicts at the full seeds
+(response_surface.py); the fit is then evaluated once on all the seeds: 450 runs for a default
+diagnosis of the quick study against 1,100, 2.8x faster, but on the confusion benchmark it
+named plate friction for a hidden cohesion and its fits lay 16-33% below the hidden values,
+beyond its own sigmas (the interpolation over a factor-3 grid is biased,
+benchmarks/surface_interpolation.py), so it is not the default.
+Candidates are ranked by the
 Bayesian information criterion, BIC = chi^2 + k ln N (k fitted parameters, N measured values;
 Schwarz 1978), which penalises every added parameter; a BIC difference under 2 is "not worth
 more than a bare mention" (Kass & Raftery 1995), so two candidates that close cannot be told
@@ -54,7 +58,7 @@ BOUND_TOLERANCE = 0.02   # a fit within 2% of the range from a bound sits at the
 GOLDEN = (math.sqrt(5) - 1) / 2
 SCREEN_KEEP = 2          # front-runners always fitted in full after screening
 SCREEN_DBIC = 10.0       # ... and every candidate this close to the screening's best
-SEARCHES = ("surface", "bracket")   # the default first (module doc)
+SEARCHES = ("bracket", "surface")   # the default first (module doc)
 
 
 
