@@ -185,9 +185,8 @@ def diagnose(study: str | Path | Study, measurements=None, candidates: list[str]
     two best are close, also run both on the study's cases at other openings (x0.75, x1.5)
     and rank what those new cases would show. `search`: "bracket" (the default: the
     coarse grid refined by golden-section steps on all the seeds) or "surface" (each
-    candidate fitted from its grid on half the seeds, then evaluated once on all: 2.8x
-    faster on the quick study, but there it named plate friction for a hidden cohesion and
-    its fits came out 16-33% low)."""
+    candidate fitted from its grid on half the seeds, then two points on all: about half
+    the runs; not yet shown to give the bracket's answers, see the README)."""
     from .study.diagnose_study import diagnose_study
 
     return Diagnosis(diagnose_study(study, measurements, candidates,

@@ -49,7 +49,7 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--screen": ["flag", "half the seeds", "Off by default"],
                 "--reuse-settle": ["flag", "settled", "full path"],
                 "--new-cases": ["flag", "opening", "new runs"],
-                "--search": ["bracket", "surface", "half the seeds", "low"]}
+                "--search": ["bracket", "surface", "half the seeds", "README"]}
 
 
 def _flat(text: str) -> str:

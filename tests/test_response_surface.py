@@ -209,25 +209,29 @@ class _Smooth:
         return out
 
 
-def test_a_diagnosis_by_the_surface_asks_each_grid_once_at_half_the_seeds_and_each_fit_once():
+def test_a_diagnosis_by_the_surface_asks_each_grid_once_at_half_the_seeds_then_two_points():
     """The baseline on all seeds; then on half of them the baseline again (one more point of
-    every response, on the grid's own seeds) and every candidate's grid, as one batch; then
-    one evaluation at each fit, on all seeds: nothing else (the bracket search asks 4-6 more
-    per candidate, each on all seeds). The candidate that can make the data is named."""
+    every response, on the grid's own seeds) and every candidate's grid, as one batch; then,
+    on all seeds, the surface's minimum and the minimum of the surface through it: at most
+    two points per candidate (the bracket search asks 4-6 more, each on all seeds). The
+    candidate that can make the data is named."""
     from orepass_app.study.diagnose import diagnose
 
     ev = _Smooth()
     res = diagnose(ev, ["plate_friction", "wall_friction"], limits="none", search="surface")
     seeds = [s for s, _ in ev.batches]
     sizes = [len(b) for _, b in ev.batches]
-    assert seeds == [FULL_SEEDS, GRID_SEEDS, GRID_SEEDS, FULL_SEEDS], ev.batches
-    assert sizes == [1, 1, 2 * GRID_POINTS, 2] and ev.batches[1][1] == [()]
+    assert seeds[:3] == [FULL_SEEDS, GRID_SEEDS, GRID_SEEDS] and ev.batches[1][1] == [()]
+    assert set(seeds[3:]) == {FULL_SEEDS} and sizes[:3] == [1, 1, 2 * GRID_POINTS]
+    assert sizes[3] == 2 and sum(sizes[3:]) <= 4, ev.batches
     v = res["verdict"]
     assert v["status"] == "explained" and v["effect"] == "plate_friction", v
-    finals = {m[0].name: m[0].values for m in ev.batches[3][1]}
-    assert finals["plate_friction"]["mu_p"] == v["params"]["mu_p"]
+    asked = [m[0].values["mu_p"] for _, b in ev.batches[3:] for m in b
+             if m and m[0].name == "plate_friction"]
+    assert v["params"]["mu_p"] in asked
     assert v["params"]["mu_p"] == pytest.approx(TRUE_MU, rel=0.08)
     best = res["candidates"][0]
     assert best["effect"] == "plate_friction" and math.isfinite(best["uncertainty"]["mu_p"])
-    assert len(best["path"]) == GRID_POINTS and {p["seeds"] for p in best["path"]} == {GRID_SEEDS}
+    grid = [p for p in best["path"] if p["seeds"] == GRID_SEEDS]
+    assert len(grid) == GRID_POINTS and len(best["path"]) - len(grid) == len(asked)
     assert best["surface"]["interval"]["mu_p"][0] < TRUE_MU < best["surface"]["interval"]["mu_p"][1]

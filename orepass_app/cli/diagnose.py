@@ -106,9 +106,9 @@ def diagnose_cmd(
                                "4-6 golden-section steps, all on all the seeds) or surface "
                                "(the grid on half the seeds, each measured value's response "
                                "interpolated and the predicted chi-square minimised, then "
-                               "one evaluation on all the seeds: about 0.4x the runs, but on "
-                               "the quick study it named plate friction for a hidden "
-                               "cohesion and its fits came out 16-33% low)."),
+                               "two points on all the seeds: about 0.5x the runs; not yet "
+                               "shown to give the bracket's answers, its sigma not yet "
+                               "reliable: see the README)."),
     *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""

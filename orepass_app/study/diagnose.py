@@ -6,11 +6,12 @@ bounds and refines the best point's bracket by golden-section steps on chi-squar
 on all the seeds. The surface search ("surface", opt-in) runs the grid and the baseline on half
 the seeds, interpolates every measured value's response through the three points around the
 best and takes the minimum of the chi-square that response predicts at the full seeds
-(response_surface.py); the fit is then evaluated once on all the seeds: 450 runs for a default
-diagnosis of the quick study against 1,100, 2.8x faster, but on the confusion benchmark it
-named plate friction for a hidden cohesion and its fits lay 16-33% below the hidden values,
-beyond its own sigmas (the interpolation over a factor-3 grid is biased,
-benchmarks/surface_interpolation.py), so it is not the default.
+(response_surface.py); that point is evaluated on all the seeds, added, and the minimum of the
+surface through it evaluated too (`_Search._refined`): about 570 runs for a default diagnosis
+of the quick study against 1,100. Without that second point it named plate friction for a
+hidden cohesion on the confusion benchmark and its fits lay 16-33% low (the interpolation
+over a factor-3 grid is biased, benchmarks/surface_interpolation.py); with it the six
+verdicts are the bracket's, but its sigma is not yet reliable, so it is not the default.
 Candidates are ranked by the
 Bayesian information criterion, BIC = chi^2 + k ln N (k fitted parameters, N measured values;
 Schwarz 1978), which penalises every added parameter; a BIC difference under 2 is "not worth
@@ -134,7 +135,7 @@ def planned_evaluations(name: str, search: str = "bracket") -> int:
     """At most this many evaluations fit candidate `name` (grid and refinement per parameter;
     fewer where a refinement point repeats one already computed), not counting the final one
     at the fit (which the bracket search has usually made already)."""
-    per_param = GRID_POINTS if search == "surface" else GRID_POINTS + 2 * REFINE_STEPS
+    per_param = GRID_POINTS + 2 if search == "surface" else GRID_POINTS + 2 * REFINE_STEPS
     return len(get_effect(name).params) * per_param
 
 
@@ -146,6 +147,9 @@ class SurfaceSearch:
     baseline: Comparison | None
     full_seeds: dict[str, int]
     fits: dict = field(default_factory=dict)     # candidate -> {param: SurfaceFit}, as made
+    # evaluates on all the seeds: the surface's minimum, then the minimum of the surface
+    # through it (one refinement); None: the grid's surface alone
+    full_many: Callable | None = None
 
 
 def fit_effects(names: list[str], evaluate_many: Callable,
@@ -164,7 +168,14 @@ def fit_effects(names: list[str], evaluate_many: Callable,
     fitted: dict[str, tuple[dict, dict, list]] = {}
     while asked:
         order = [(n, values) for n, points in asked.items() for values in points]
-        cmps = evaluate_many([((EffectSpec.of(n, values),), None) for n, values in order])
+        models = [((EffectSpec.of(n, values),), None) for n, values in order]
+        full = [searches[n].on_full for n, _ in order]
+        cmps = [None] * len(order)
+        for flag, many in ((False, evaluate_many), (True, surface and surface.full_many)):
+            at = [i for i, f in enumerate(full) if f == flag]
+            if at:
+                for i, cmp in zip(at, many([models[i] for i in at])):
+                    cmps[i] = cmp
         answers: dict[str, list] = {n: [] for n in asked}
         for (n, _), cmp in zip(order, cmps):
             answers[n].append(cmp)
@@ -198,6 +209,7 @@ class _Search:
         self.name = name
         self.path: list[dict] = []
         self.surface = surface
+        self.on_full = False          # the points asked next go to surface.full_many
         self.steps = self._steps(start or {})
 
     def _chi(self, values: dict, cmp: Comparison) -> float:
@@ -220,6 +232,26 @@ class _Search:
         self.surface.fits.setdefault(self.name, {})[key] = fit
         return fit.value, fit.sigma
 
+    def _refined(self, key: str, params: dict, xs: list[float], cmps: list):
+        """The surface's minimum evaluated on all the seeds, that point added to the grid and
+        the minimum of the surface through it evaluated too (the interpolation then spans
+        less than a grid step); the better evaluated of the two, and the second's sigma."""
+        v1, s1 = self._surface(key, params, xs, cmps)
+        if self.surface.full_many is None:
+            return v1, s1
+        self.on_full = True
+        (first,) = yield [{**params, key: v1}]
+        chi1 = self._chi({**params, key: v1}, first)
+        nodes = [(x, c) for x, c in zip(xs, cmps) if x != v1] + [(v1, first)]
+        v2, s2 = self._surface(key, params, [x for x, _ in nodes], [c for _, c in nodes])
+        p = get_effect(self.name).params[key]
+        if abs(v2 - v1) <= 1e-9 * (p.hi - p.lo):
+            self.on_full = False
+            return v1, s2
+        (second,) = yield [{**params, key: v2}]
+        self.on_full = False
+        return (v2 if self._chi({**params, key: v2}, second) <= chi1 else v1), s2
+
     def _steps(self, start: dict[str, float]):
         cls = get_effect(self.name)
         params = {k: p.off for k, p in cls.params.items()}
@@ -231,7 +263,7 @@ class _Search:
             cmps = yield points
             trial = {x: self._chi(v, c) for x, v, c in zip(xs, points, cmps)}
             if self.surface is not None:
-                params[key], sigma[key] = self._surface(key, params, xs, cmps)
+                params[key], sigma[key] = yield from self._refined(key, params, xs, cmps)
                 continue
             i = int(np.argmin([trial[x] for x in xs]))
             a = xs[i - 1] if i > 0 else (p.off if p.off < xs[0] else xs[0])
@@ -362,9 +394,9 @@ def _search_on(search: str, evaluate, many: Callable, base: Comparison) -> tuple
         return many, None
     cheap = getattr(evaluate, "screening", lambda **_: None)(reused=False)
     if cheap is None:
-        return many, SurfaceSearch(base, dict(base.seeds))
+        return many, SurfaceSearch(base, dict(base.seeds), full_many=many)
     ask = _remembered(_as_batch(cheap))
-    return ask, SurfaceSearch(ask([((), None)])[0], dict(base.seeds))
+    return ask, SurfaceSearch(ask([((), None)])[0], dict(base.seeds), full_many=many)
 
 
 def _remembered(many: Callable) -> Callable:

@@ -64,8 +64,8 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     grids = sum(len(get_effect(n).params) for n in names) * GRID_POINTS
     cheap = evaluate.screening(reused=search == "bracket")
     half = per_model if cheap is None else cheap.runs_per_model()
-    if search == "surface":         # the grids and the baseline on half the seeds, each fit
-        planned_runs = per_model * (1 + len(names)) + (grids + 1) * half
+    if search == "surface":         # the grids and the baseline on half the seeds, two points
+        planned_runs = per_model * (1 + 2 * len(names)) + (grids + 1) * half   # on all
     else:
         planned_runs = per_model * planned
     if screen and len(names) > SCREEN_KEEP:                     # the screening's grids
