@@ -162,7 +162,8 @@ def fit_effects(names: list[str], evaluate_many: Callable,
     round, not one point's runs. Each search asks for the same points in the same order as
     it would alone, so the fits are those of one candidate at a time. `searching`, if given,
     holds each unfinished candidate's path so far (what an interrupt keeps). `surface`: fit
-    each candidate from its grid alone (the surface search) instead of refining it."""
+    each candidate by the surface search (its grid through `evaluate_many`, its two further
+    points through `surface.full_many`) instead of refining the grid's bracket."""
     searches = {n: _Search(n, (starts or {}).get(n), surface) for n in names}
     asked = {n: s.steps.send(None) for n, s in searches.items()}     # the first grids
     fitted: dict[str, tuple[dict, dict, list]] = {}
@@ -202,7 +203,7 @@ class _Search:
     uncertainty, path). Per parameter (coordinate-wise for several): a coarse grid over the
     bounds, then golden-section refinement between the best grid point's neighbours,
     reusing every value already computed; or, with `surface`, the response surface's minimum
-    from the grid alone."""
+    and the minimum of the surface through it (`_refined`)."""
 
     def __init__(self, name: str, start: dict[str, float] | None,
                  surface: SurfaceSearch | None = None):
