@@ -36,6 +36,7 @@ share them; a draw costs its truth runs (and, in detection or with --fit-alarms,
     python benchmarks/diagnose_power.py --part detection --screen-check   # both as it goes
     python benchmarks/diagnose_power.py --part grids   # the hidden effect's place on the grids
     python benchmarks/diagnose_power.py --part surface --draw-ids 0   # both searches
+    python benchmarks/diagnose_power.py --part surface --draw-ids 0 --redo-surface
     python benchmarks/diagnose_power.py --report
 """
 
@@ -261,12 +262,16 @@ def grid_ranking(study, entry: dict, args) -> dict:
     return out
 
 
-def both_searches(study, entry: dict, args) -> dict:
-    """`entry`'s draw diagnosed by the bracket search (a replay from the run cache) and by
-    the surface search."""
+def both_searches(study, entry: dict, args, kept: dict | None = None) -> dict:
+    """`entry`'s draw diagnosed by the bracket search (a replay from the run cache, or its
+    result `kept` from an earlier replay: the bracket's code has not changed) and by the
+    surface search."""
     out = dict(hidden=entry["hidden"], draw=entry["draw"], effect=entry["effect"],
                value=entry["value"])
-    for search in ("bracket", "surface"):
+    old = (kept or {}).get((entry["hidden"], entry["draw"]))
+    if old is not None:
+        out["bracket"] = old
+    for search in ("bracket", "surface")[old is not None:]:
         out[search] = one_draw(study, _hidden(entry), entry["draw"], entry["noise"],
                                args.seeds, args.truth_seeds, args.workers, search=search)
         print(f"  {search}: {out[search]['status']} {out[search]['diagnosed'] or ''} "
@@ -397,13 +402,20 @@ def main() -> int:
     ap.add_argument("--screen-check", action="store_true", help="detection: diagnose each "
                     "fitted entry again with screening (the screening part, while its runs "
                     "are in the cache)")
+    ap.add_argument("--redo-surface", action="store_true", help="surface: diagnose the "
+                    "entries already in its results again by the surface search, keeping "
+                    "their bracket side (after a change to the surface search alone)")
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
     entries, checks, ranks = read_entries(RESULTS), read_entries(SCREENED), read_entries(GRIDS)
     pairs = read_entries(SURFACE)
     if args.part == "surface" and not args.report:
         chosen = [e for e in entries if args.draw_ids is None or e["draw"] in args.draw_ids]
-        replay_fitted(chosen, pairs, SURFACE, lambda st, e: both_searches(st, e, args),
+        kept = {}
+        if args.redo_surface:       # the surface's code changed: its side again, not the bracket's
+            kept = {(p["hidden"], p["draw"]): p["bracket"] for p in pairs}
+            pairs = []
+        replay_fitted(chosen, pairs, SURFACE, lambda st, e: both_searches(st, e, args, kept),
                       "surface")
         print(surface_report(pairs))
         return 0

@@ -4,8 +4,8 @@ parameter (a tanh in log mu_p over two decades, as a friction that starts to hol
 the grid is diagnose's own for plate friction plus the baseline at 0.
 
 What is checked: without noise the minimum is the truth (interpolation error only); with the
-grid's means drawn on two seeds and the measurements with their own noise, the stated one
-sigma covers the truth as often as a one-sigma interval should (the test fails if the sigma is
+grid's values drawn on two seeds (their spreads estimated from those two, as compare's are)
+and the measurements with their own noise, the stated one sigma covers the truth as often as a one-sigma interval should (the test fails if the sigma is
 too small, and if it is so large that the fits lie ten times closer than it says); a value a
 grid point cannot give does not move the minimum; and the same grid gives the same sigma.
 """
@@ -41,18 +41,21 @@ def _response(mu: float, i: int) -> float:
     return (0.4 + 0.01 * i) * (1 - depth * (1 + math.tanh(x)) / 2)
 
 
-def _comparison(means: list[float], measured: list[float], seeds: int,
+def _comparison(samples: list[list[float]], measured: list[float], seeds: int,
                 missing: int | None = None) -> Comparison:
+    """A comparison as compare makes it from each value's per-seed samples: their mean, and
+    the spread estimated from them (one sample: spread 0, as a run with one valid seed)."""
     rows = []
-    for i, (m, y) in enumerate(zip(means, measured)):
-        spread = SPREAD * y
-        se = spread / math.sqrt(seeds)
+    for i, (s, y) in enumerate(zip(samples, measured)):
+        m = float(np.mean(s))
+        spread = float(np.std(s, ddof=1)) if len(s) > 1 else 0.0
+        se = spread / math.sqrt(len(s))
         sigma = NOISE * y
         model = None if i == missing else m
-        z = None if model is None else normal_equivalent_z(m - y, sigma, None, se, seeds)
+        z = None if model is None else normal_equivalent_z(m - y, sigma, None, se, len(s))
         rows.append(Row(case="c", quantity="flow_velocity", probe=i, time=None, measured=y,
                         sigma=sigma, n=None, model=model, model_spread=spread, model_se=se,
-                        seeds_valid=seeds if model is not None else 0, seeds=seeds,
+                        seeds_valid=len(s) if model is not None else 0, seeds=seeds,
                         residual=None if model is None else m - y, z=z,
                         agrees=z is not None and abs(z) < 3, phase="steady flow",
                         height=None, height_fraction=None, line=10 + i))
@@ -62,17 +65,24 @@ def _comparison(means: list[float], measured: list[float], seeds: int,
                       failures=[], seeds={"c": seeds})
 
 
-def _fit(rng: np.random.Generator | None, missing_at: int | None = None, scale: float = 1.0):
+def _samples(x: float, seeds: int, rng: np.random.Generator | None) -> list[list[float]]:
+    """Each value's per-seed results at parameter x (without noise: all equal)."""
+    return [[_response(x, i) * (1 + (0 if rng is None else rng.normal(0, SPREAD)))
+             for _ in range(seeds)] for i in range(VALUES)]
+
+
+def _fit(rng: np.random.Generator | None, missing_at: int | None = None, scale: float = 1.0,
+         valid: dict[int, int] | None = None):
+    """The fit from diagnose's grid plus the baseline; `valid`: grid point -> the seeds that
+    gave a value there (the others' runs failed)."""
     xs = _grid()
     truth = [scale * _response(TRUE_MU, i) for i in range(VALUES)]
     measured = [y + (0 if rng is None else rng.normal(0, NOISE * y)) for y in truth]
     cmps = []
     for k, x in enumerate(xs):
         seeds = FULL_SEEDS if k == 0 else GRID_SEEDS
-        means = [_response(x, i) + (0 if rng is None else
-                                    rng.normal(0, SPREAD * _response(x, i) / math.sqrt(seeds)))
-                 for i in range(VALUES)]
-        cmps.append(_comparison(means, measured, seeds, 3 if k == missing_at else None))
+        samples = [s[:(valid or {}).get(k, seeds)] for s in _samples(x, seeds, rng)]
+        cmps.append(_comparison(samples, measured, seeds, 3 if k == missing_at else None))
     return surface_fit(xs, cmps, {"c": FULL_SEEDS}, log_ok=True)
 
 
@@ -83,17 +93,48 @@ def test_without_noise_the_minimum_is_the_truth():
 
 
 def test_one_sigma_covers_the_truth_as_often_as_it_should():
+    """The grid's spreads are estimated from its two seeds, as compare's are. Nominal: 68%
+    within one sigma, 95% within two; 100 draws put a share within +-0.09 (2 sd) of it. The
+    interpolation's bias and the chi-square's heavier tails allow a little more on the low
+    side. Without pooling each point's variance with its neighbours' this came out at 58% and
+    87% (300 draws), with it 62% and 90%."""
     rng = np.random.default_rng(7)
-    fits = [_fit(rng) for _ in range(60)]
-    ok = [f for f in fits if math.isfinite(f.sigma)]
-    assert len(ok) >= 55
-    pulls = np.array([(f.value - TRUE_MU) / f.sigma for f in ok])
-    inside = np.mean(np.abs(pulls) <= 1)
-    # nominal 68%; 60 draws put the share within +-0.12 (2 sd); the interpolation bias and
-    # the chi-square's heavier tails allow a little more on the low side
-    assert 0.55 <= inside <= 0.90, inside
+    fits = [_fit(rng) for _ in range(100)]
+    assert all(math.isfinite(f.sigma) for f in fits)
+    pulls = np.array([(f.value - TRUE_MU) / f.sigma for f in fits])
+    assert 0.56 <= np.mean(np.abs(pulls) <= 1) <= 0.85, np.mean(np.abs(pulls) <= 1)
+    assert np.mean(np.abs(pulls) <= 2) >= 0.86, np.mean(np.abs(pulls) <= 2)
     assert np.std(pulls) > 0.3          # a sigma ten times too large would pass the above
-    assert np.median([abs(f.value / TRUE_MU - 1) for f in ok]) < 0.35
+    assert np.median([abs(f.value / TRUE_MU - 1) for f in fits]) < 0.35
+
+
+def test_a_point_with_one_valid_seed_does_not_claim_an_exact_mean():
+    """One valid seed has no spread (0): alone it would make that point's mean exact and
+    its z as large as any residual. Pooled with its neighbours' variance, the fit and sigma
+    barely move from the all-valid grid's."""
+    from orepass_app.study.response_surface import _Table
+
+    rng = np.random.default_rng(5)
+    xs = _grid()
+    measured = [_response(TRUE_MU, i) for i in range(VALUES)]
+    cmps = [_comparison([s[:1] if k == 3 else s for s in _samples(x, GRID_SEEDS, rng)],
+                        measured, GRID_SEEDS) for k, x in enumerate(xs)]
+    table = _Table(cmps, {"c": FULL_SEEDS})
+    assert np.all(table.var[:, 3] > 0) and np.all(table.se2[:, 3] > 0)
+    assert np.allclose(table.se2[:, 3], table.var[:, 3])        # its mean is of one seed
+
+
+def test_a_flat_chi_square_still_gives_a_sigma_the_width_of_the_flat():
+    """A value that hardly responds (the quick study and rolling resistance): no parabola is
+    convex there; the sigma is half the width where chi-square is within 1 of its minimum
+    (here the whole interval); a bowl keeps its parabola's sigma."""
+    from orepass_app.study.response_surface import _curvature_sigma
+
+    u = np.linspace(0.0, 2.0, 121)
+    dome = 10.4 - 0.4 * (u - 1.0) ** 2          # its least-squares parabola is concave
+    assert _curvature_sigma(u, dome, 10.0) == pytest.approx(1.0)
+    bowl = 10 + (u - 1.0) ** 2 / 0.3 ** 2
+    assert _curvature_sigma(u, bowl, 10.0) == pytest.approx(0.3, rel=1e-6)
 
 
 def test_a_value_a_grid_point_cannot_give_moves_the_fit_only_inside_its_window():
@@ -168,7 +209,7 @@ def test_the_same_grid_gives_the_same_fit_and_sigma():
 
 
 def test_too_few_or_unordered_points_are_refused():
-    cmp = _comparison([0.4] * VALUES, [0.4] * VALUES, 2)
+    cmp = _comparison([[0.4, 0.4]] * VALUES, [0.4] * VALUES, 2)
     with pytest.raises(ValueError):
         surface_fit([0.1, 0.2], [cmp, cmp], {"c": 4}, log_ok=True)
     with pytest.raises(ValueError):
@@ -202,7 +243,9 @@ class _Smooth:
                     means = [_response(v["mu_p"], i) for i in range(VALUES)]
                 else:
                     means = [m * (0.9 + 0.1 * v["scale"]) for m in means]
-            cmp = _comparison(means, self.measured, self.seeds)
+            samples = [[m * (1 + SPREAD * (-1) ** j) for j in range(self.seeds)]
+                       for m in means]           # their mean exact, a spread of about SPREAD
+            cmp = _comparison(samples, self.measured, self.seeds)
             for r in cmp.rows:
                 r.agrees = r.z is not None and abs(r.z) <= cmp.z_fail
             out.append(cmp)

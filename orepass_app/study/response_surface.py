@@ -15,7 +15,8 @@ The uncertainty is the curvature of the predicted chi-square (delta chi^2 = 1) a
 scatter of the fit when the grid's means are redrawn within their standard errors and the
 fit made again, the choice of the best grid point included (a parametric bootstrap, from a
 seeded generator), added in quadrature: a grid on two seeds places the minimum less well
-than the data alone would.
+than the data alone would. Two seeds also estimate a value's seed variance poorly (one
+degree of freedom), so each point's is pooled with its neighbours' before any of this.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ REDRAW_SEED = 20261218  # the bootstrap's generator: the same grid, the same unc
 @dataclass
 class SurfaceFit:
     value: float            # the parameter at the predicted minimum
-    sigma: float            # one sigma (nan where the predicted chi-square is flat)
+    sigma: float            # one sigma
     chi2: float             # the predicted chi-square there, at the full seeds
     interval: tuple[float, float]   # where the minimum was looked for
 
@@ -66,8 +67,7 @@ def surface_fit(xs: list[float], cmps: list[Comparison], full_seeds: dict[str, i
         means = table.mean + rng.standard_normal(se.shape) * se
         other = _Window(table, win.xs, means, log_ok)
         redrawn.append(other.value(other.minimum(means)[0]))
-    sigma = math.hypot(curvature, float(np.std(redrawn))) if math.isfinite(curvature) \
-        else math.nan
+    sigma = math.hypot(curvature, float(np.std(redrawn)))
     return SurfaceFit(value=value, sigma=float(sigma), chi2=chi_best, interval=win.interval)
 
 
@@ -98,12 +98,33 @@ class _Table:
                 self.var[i, k] = spread ** 2
                 self.se2[i, k] = r.model_se ** 2 if math.isfinite(r.model_se) else 0.0
                 self.valid_share[i, k] = r.seeds_valid / max(1, r.seeds)
+        self.arched = np.array([first[x].quantity == "arched" for x in lines])[:, None]
+        self._pool_neighbours(by_line, lines)
         self.measured = np.array([first[x].measured for x in lines])[:, None]
         self.sigma = np.array([first[x].sigma for x in lines])[:, None]
         self.n = [first[x].n for x in lines]
-        self.arched = np.array([first[x].quantity == "arched" for x in lines])[:, None]
         self.full = np.array([full_seeds.get(first[x].case, first[x].seeds) for x in lines],
                              dtype=float)[:, None]
+
+    def _pool_neighbours(self, by_line: list[dict], lines: list[int]) -> None:
+        """Each value's seed variance at a point pooled with its two neighbours' (weighted
+        by degrees of freedom). A grid point on two seeds estimates a variance from one
+        degree of freedom, so its own would often say a mean is known far better than it is
+        (and a point with one valid seed, perfectly): the fit's sigma came out too small.
+        The variance changes slowly along the grid, so three points give three to five
+        degrees of freedom. Arching's error is binomial, from its share: left alone."""
+        valid = np.array([[rows[line].seeds_valid for rows in by_line] for line in lines],
+                         dtype=float)
+        df = np.where(self.given, np.maximum(valid - 1.0, 0.0), 0.0)
+        pooled = self.var.copy()
+        for k in range(self.var.shape[1]):
+            near = slice(max(k - 1, 0), k + 2)
+            weight = df[:, near].sum(axis=1)
+            mixed = (df[:, near] * self.var[:, near]).sum(axis=1) / np.maximum(weight, 1.0)
+            pooled[:, k] = np.where(weight > 0, mixed, self.var[:, k])
+        keep = self.arched[:, 0][:, None] | ~self.given
+        self.var = np.where(keep, self.var, pooled)
+        self.se2 = np.where(keep, self.se2, self.var / np.maximum(valid, 1.0))
 
     def z2(self, mean: np.ndarray, var: np.ndarray, node, smooth: np.ndarray) -> np.ndarray:
         """z^2 of every value (values x points) for model means `mean` and seed variances
@@ -179,10 +200,14 @@ class _Window:
 
 
 def _curvature_sigma(u: np.ndarray, chi: np.ndarray, chi_min: float) -> float:
-    """One sigma in u from a parabola through the predicted chi-square within 4 of its
-    minimum (two sigma); nan where that is flat or not convex."""
+    """One sigma in u: from a parabola through the predicted chi-square within 4 of its
+    minimum (two sigma); where that is not convex (a plateau, a kink at a bound), half the
+    width of the region within 1 of the minimum, which is what delta chi^2 = 1 means without
+    a parabola (at an end of the interval searched it is a lower bound)."""
     close = chi <= chi_min + 4.0
-    if np.count_nonzero(close) < 3 or np.ptp(u[close]) == 0:
-        return math.nan
-    a, _, _ = np.polyfit(u[close], chi[close], 2)
-    return float(1 / math.sqrt(a)) if a > 0 else math.nan
+    if np.count_nonzero(close) >= 3 and np.ptp(u[close]) > 0:
+        a, _, _ = np.polyfit(u[close], chi[close], 2)
+        if a > 0:
+            return float(1 / math.sqrt(a))
+    within = u[chi <= chi_min + 1.0]
+    return float(max(np.ptp(within), u[1] - u[0]) / 2) if within.size else math.nan
