@@ -20,6 +20,10 @@ and skipped when there):
 - grids: for the same entries, the hidden effect's place when every candidate is judged by
   its coarse grid's best point, at the full seeds and at the screening's half (what any
   grid screening could see; diagnose_power_grids.json).
+- surface_grids: for the same entries, the hidden effect's place when every candidate is
+  judged by the minimum its half-seed grid's response surface predicts, and whether the
+  screening on it (diagnose --search surface --screen) keeps the hidden effect
+  (diagnose_power_surface_grids.json; from the run cache).
 - surface: the same entries (or those of --draw-ids) diagnosed by both searches, the bracket
   (what the detection entries were made with; a replay from the run cache, so nearly free)
   and the surface (diagnose's default since: its grid's runs are the first half of the
@@ -35,6 +39,7 @@ share them; a draw costs its truth runs (and, in detection or with --fit-alarms,
     python benchmarks/diagnose_power.py --part screening
     python benchmarks/diagnose_power.py --part detection --screen-check   # both as it goes
     python benchmarks/diagnose_power.py --part grids   # the hidden effect's place on the grids
+    python benchmarks/diagnose_power.py --part surface_grids   # ... on their surfaces
     python benchmarks/diagnose_power.py --part surface --draw-ids 0   # both searches
     python benchmarks/diagnose_power.py --part surface --draw-ids 0 --redo-surface
     python benchmarks/diagnose_power.py --report
@@ -72,6 +77,7 @@ RESULTS = ROOT / "benchmarks" / "results" / "diagnose_power.json"
 SCREENED = ROOT / "benchmarks" / "results" / "diagnose_power_screened.json"
 GRIDS = ROOT / "benchmarks" / "results" / "diagnose_power_grids.json"
 SURFACE = ROOT / "benchmarks" / "results" / "diagnose_power_surface.json"
+SURFACE_GRIDS = ROOT / "benchmarks" / "results" / "diagnose_power_surface_grids.json"
 PNG = ROOT / "docs" / "validation" / "diagnose_power.png"
 # three strengths per effect, about a factor 2 apart, from about the detection limit at 5%
 # noise (README "What the data could miss") upwards, inside the bounds (a fit at a bound is
@@ -127,7 +133,8 @@ def one_draw(study, hidden: tuple, draw: int, noise: float, seeds: int | None,
                uncertainty=named["uncertainty"] if named else {},
                candidates=[dict(effect=c["effect"], params=c["params"], chi2=c["chi2"],
                                 bic=c["bic"], uncertainty=c["uncertainty"],
-                                predicted_chi2=(c.get("surface") or {}).get("predicted_chi2"))
+                                predicted_chi2=(c.get("surface") or {}).get("predicted_chi2"),
+                                grid_chi2=(c.get("surface") or {}).get("grid_chi2"))
                            for c in result["candidates"]])
     record = screening_record(result, hidden[0].name if hidden else None)
     if record:
@@ -262,6 +269,41 @@ def grid_ranking(study, entry: dict, args) -> dict:
     return out
 
 
+def surface_grid_ranking(study, entry: dict, args) -> dict:
+    """Where the hidden effect ranks when every candidate is judged by the minimum its
+    half-seed grid's response surface predicts for the full seeds (what `diagnose --search
+    surface --screen` judges by), and which candidates that screening keeps."""
+    from orepass_app.study.diagnose import (SCREEN_DBIC, SCREEN_KEEP, grid_models,
+                                            surface_grid_best)
+
+    ev = draw_evaluator(study, _hidden(entry), entry["draw"], entry["noise"], args.seeds,
+                        args.truth_seeds, args.workers)
+    half = ev.screening(reused=False)
+    models, owner = grid_models(default_candidates())
+    cmps = half.many(models + [((), None)])
+    full_seeds = {c.name: len(study.seeds(c, ev.seeds)) for c in study.cases}
+    best = surface_grid_best(models, owner, cmps[:-1], cmps[-1], full_seeds)
+    order = sorted(best, key=lambda n: best[n][0])
+    top = best[order[0]][0]
+    kept = [n for i, n in enumerate(order) if i < SCREEN_KEEP or best[n][0] - top < SCREEN_DBIC]
+    return dict(hidden=entry["hidden"], draw=entry["draw"], effect=entry["effect"],
+                place=order.index(entry["effect"]) + 1, dbic=best[entry["effect"]][0] - top,
+                kept=kept, true_kept=entry["effect"] in kept,
+                order=[(n, best[n][0] - top, best[n][1]) for n in order])
+
+
+def surface_grid_report(ranks: list[dict]) -> str:
+    if not ranks:
+        return "surface grid ranking: no entry yet"
+    places = [r["place"] for r in ranks]
+    kept = [len(r["kept"]) for r in ranks]
+    return (f"on the half-seed grids' response surfaces the hidden effect came first in "
+            f"{places.count(1)} of {len(ranks)} entries (places: {', '.join(map(str, places))}; "
+            f"largest distance behind the best {max(r['dbic'] for r in ranks):.1f} BIC); the "
+            f"screening kept it in {sum(r['true_kept'] for r in ranks)} of {len(ranks)}, "
+            f"keeping {np.mean(kept):.1f} of {len(ranks[0]['order'])} candidates on average")
+
+
 def both_searches(study, entry: dict, args, kept: dict | None = None) -> dict:
     """`entry`'s draw diagnosed by the bracket search (a replay from the run cache, or its
     result `kept` from an earlier replay: the bracket's code has not changed) and by the
@@ -384,7 +426,7 @@ def plot(entries: list[dict], replicates: int) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", choices=("false_alarms", "detection", "screening", "grids",
-                                       "surface"),
+                                       "surface", "surface_grids"),
                     default="false_alarms")
     ap.add_argument("--draws", type=int, default=10, help="false alarms: draws 0 to N-1")
     ap.add_argument("--draw-ids", type=int, nargs="*", default=None,
@@ -408,7 +450,7 @@ def main() -> int:
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
     entries, checks, ranks = read_entries(RESULTS), read_entries(SCREENED), read_entries(GRIDS)
-    pairs = read_entries(SURFACE)
+    pairs, surface_ranks = read_entries(SURFACE), read_entries(SURFACE_GRIDS)
     if args.part == "surface" and not args.report:
         chosen = [e for e in entries if args.draw_ids is None or e["draw"] in args.draw_ids]
         kept = {}
@@ -418,6 +460,11 @@ def main() -> int:
         replay_fitted(chosen, pairs, SURFACE, lambda st, e: both_searches(st, e, args, kept),
                       "surface")
         print(surface_report(pairs))
+        return 0
+    if args.part == "surface_grids" and not args.report:
+        replay_fitted(entries, surface_ranks, SURFACE_GRIDS,
+                      lambda st, e: surface_grid_ranking(st, e, args), "surface grids")
+        print(surface_grid_report(surface_ranks))
         return 0
     if args.part == "grids" and not args.report:
         replay_fitted(entries, ranks, GRIDS, lambda st, e: grid_ranking(st, e, args), "grids")
@@ -455,6 +502,7 @@ def main() -> int:
     print(report(entries))
     print(screening_report(checks))
     print(grid_report(ranks))
+    print(surface_grid_report(surface_ranks))
     print(surface_report(pairs))
     return 0
 

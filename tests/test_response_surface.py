@@ -218,7 +218,8 @@ def test_too_few_or_unordered_points_are_refused():
 
 class _Smooth:
     """An evaluator on the values above: plate friction reproduces them at TRUE_MU; wall
-    friction only scales the baseline's values (it cannot make the fall's shape). Its
+    friction only scales the baseline's values (it cannot make the fall's shape); air drag
+    (in the screening's test) makes every value faster. Its
     `screening()` view runs GRID_SEEDS; every batch is logged with its seeds."""
 
     def __init__(self, seeds: int = FULL_SEEDS, log: list | None = None):
@@ -241,6 +242,8 @@ class _Smooth:
                 v = dict(e.values)
                 if e.name == "plate_friction":
                     means = [_response(v["mu_p"], i) for i in range(VALUES)]
+                elif e.name == "air_drag":          # only ever faster: far behind
+                    means = [m * (1 + 0.3 * (1 + v["c_d"])) for m in means]
                 else:
                     means = [m * (0.9 + 0.1 * v["scale"]) for m in means]
             samples = [[m * (1 + SPREAD * (-1) ** j) for j in range(self.seeds)]
@@ -278,3 +281,30 @@ def test_a_diagnosis_by_the_surface_asks_each_grid_once_at_half_the_seeds_then_t
     grid = [p for p in best["path"] if p["seeds"] == GRID_SEEDS]
     assert len(grid) == GRID_POINTS and len(best["path"]) - len(grid) == len(asked)
     assert best["surface"]["interval"]["mu_p"][0] < TRUE_MU < best["surface"]["interval"]["mu_p"][1]
+
+
+def test_a_screening_by_the_surface_uses_its_grids_and_fits_only_the_front_runners():
+    """With --screen the surface search judges each candidate by the minimum its half-seed
+    grid's surface predicts (not its best grid point), on the grids it runs anyway: each
+    grid asked once, and the candidate far behind (air drag, every value faster) gets no
+    point on all the seeds; the verdict is the same as without screening."""
+    from orepass_app.study.diagnose import diagnose
+
+    names = ["plate_friction", "wall_friction", "air_drag"]
+    ev = _Smooth()
+    res = diagnose(ev, names, limits="none", search="surface", screen=True)
+    half = [b for s, b in ev.batches if s == GRID_SEEDS]
+    assert [len(b) for b in half] == [1, 3 * GRID_POINTS]          # the baseline, the grids
+    full = [m[0].name for s, b in ev.batches[1:] if s == FULL_SEEDS for m in b if m]
+    assert "air_drag" not in full and "plate_friction" in full
+    rec = res["screening"]
+    assert rec["by"] == "surface" and rec["seeds"] == GRID_SEEDS
+    kept = {c["effect"]: c["kept"] for c in rec["candidates"]}
+    assert kept == {"plate_friction": True, "wall_friction": True, "air_drag": False}
+    first = rec["candidates"][0]
+    assert first["effect"] == "plate_friction"
+    assert first["params"]["mu_p"] == pytest.approx(TRUE_MU, rel=0.1)   # the surface's minimum
+    assert "response surface" in res["verdict"]["text"]
+    plain = diagnose(_Smooth(), names, limits="none", search="surface")
+    assert (res["verdict"]["effect"], res["verdict"]["params"]) == \
+        (plain["verdict"]["effect"], plain["verdict"]["params"])

@@ -147,6 +147,7 @@ class SurfaceSearch:
     baseline: Comparison | None
     full_seeds: dict[str, int]
     fits: dict = field(default_factory=dict)     # candidate -> {param: SurfaceFit}, as made
+    grid_fits: dict = field(default_factory=dict)   # the same from the grid alone (the first)
     # evaluates on all the seeds: the surface's minimum, then the minimum of the surface
     # through it (one refinement); None: the grid's surface alone
     full_many: Callable | None = None
@@ -231,6 +232,7 @@ class _Search:
         fit = surface_fit([x for x, _ in points], [c for _, c in points],
                           self.surface.full_seeds, p.acts_over_decades)
         self.surface.fits.setdefault(self.name, {})[key] = fit
+        self.surface.grid_fits.setdefault(self.name, {}).setdefault(key, fit)
         return fit.value, fit.sigma
 
     def _refined(self, key: str, params: dict, xs: list[float], cmps: list):
@@ -336,10 +338,11 @@ def diagnose(evaluate: Callable, candidates: list[str],
     many = _remembered(_as_batch(evaluate))
     names = [] if agrees else candidates           # nothing to explain: no fitting needed
     screening = None
-    if screen and len(names) > SCREEN_KEEP:
-        names, screening = screen_candidates(names, evaluate, many, progress)
-        partial["screening"] = screening
     ask, surface = _search_on(search, evaluate, many, base) if names else (many, None)
+    if screen and len(names) > SCREEN_KEEP:
+        names, screening = screen_candidates(names, evaluate, many, progress, surface,
+                                             ask if surface is not None else None)
+        partial["screening"] = screening
     fits = fit_effects(names, ask, progress=progress, surface=surface,
                        searching=partial.setdefault("searching", {}))
     # kept until each fit's evaluation comes back: an interrupt there keeps the searches
@@ -377,12 +380,15 @@ def diagnose(evaluate: Callable, candidates: list[str],
 
 def _surface_record(surface: SurfaceSearch | None, name: str) -> dict | None:
     """A candidate's surface fit as JSON: per parameter the interval searched, and the
-    chi-square the surface predicted at the fit (the last parameter's: the whole fit's)."""
+    chi-square the surface predicted at the fit (the last parameter's: the whole fit's); and
+    what the grid alone predicted, before any point on all the seeds (what a screening on
+    the surface would judge by)."""
     fits = None if surface is None else surface.fits.get(name)
     if not fits:
         return None
     last = list(fits.values())[-1]
-    return dict(predicted_chi2=last.chi2,
+    grid = list(surface.grid_fits[name].values())[-1]
+    return dict(predicted_chi2=last.chi2, grid_chi2=grid.chi2, grid_value=grid.value,
                 interval={k: list(f.interval) for k, f in fits.items()})
 
 
@@ -442,27 +448,70 @@ def grid_best(models: list, owner: list[str], cmps: list[Comparison]
     return best
 
 
+def surface_grid_best(models: list, owner: list[str], cmps: list[Comparison],
+                      baseline: Comparison | None, full_seeds: dict[str, int]
+                      ) -> dict[str, tuple[float, dict, float | None]]:
+    """Per candidate, the best its grid's response surface predicts for the full seeds (the
+    surface search's first look, response_surface.py): (BIC, the values there, the predicted
+    score). The baseline is one more point of each parameter's grid, at its off value."""
+    by: dict[tuple, list] = {}
+    for n, (effects, _), cmp in zip(owner, models, cmps):
+        cls = get_effect(n)
+        values = dict(effects[0].values)
+        key = next((k for k, q in cls.params.items() if values[k] != q.off),
+                   next(iter(cls.params)))
+        by.setdefault((n, key), []).append((values[key], values, cmp))
+    best: dict[str, tuple] = {}
+    for (n, key), points in by.items():
+        p = get_effect(n).params[key]
+        off = {k: q.off for k, q in get_effect(n).params.items()}
+        if baseline is not None and all(x != p.off for x, _, _ in points):
+            points = points + [(p.off, off, baseline)]
+        points.sort(key=lambda t: t[0])
+        fit = surface_fit([x for x, _, _ in points], [c for _, _, c in points], full_seeds,
+                          p.acts_over_decades)
+        k = len(get_effect(n).params)
+        rows = len(points[0][2].rows)
+        b = fit.chi2 + k * math.log(max(1, rows))
+        if n not in best or b < best[n][0]:
+            best[n] = (b, {**points[0][1], **off, key: fit.value}, fit.chi2 / max(1, rows))
+    return best
+
+
 def screen_candidates(names: list[str], evaluate, many: Callable,
-                      progress: Callable[[str], None] | None = None) -> tuple[list, dict]:
+                      progress: Callable[[str], None] | None = None,
+                      surface: "SurfaceSearch | None" = None,
+                      cheap_many: Callable | None = None) -> tuple[list, dict]:
     """The front-runners (module doc) and the screening's record: each candidate's best grid
     point, its score and BIC at the screening's seeds, kept or not. On half the seeds where
     the evaluator offers it (`screening()`), else on all of them (then the full search's grid
-    is already known)."""
-    cheap = getattr(evaluate, "screening", lambda: None)()
-    ask = many if cheap is None else _remembered(_as_batch(cheap))
+    is already known). With `surface` (the surface search's: its baseline on the half seeds
+    and the full seeds' counts) each candidate is judged by the minimum its grid's response
+    surface predicts instead of its best grid point, on the grid runs the surface search
+    makes anyway (`cheap_many`, its half-seed view)."""
+    cheap = None
+    if cheap_many is not None:
+        ask = cheap_many
+    else:
+        cheap = getattr(evaluate, "screening", lambda: None)()
+        ask = many if cheap is None else _remembered(_as_batch(cheap))
     models, owner = grid_models(names)
     cmps = ask(models)
     seeds = None if cheap is None else cheap.seeds
+    if cheap_many is not None and surface is not None and surface.baseline is not None:
+        seeds = min(surface.baseline.seeds.values())
     if progress:
         at = "" if seeds is None else f" at {seeds} seeds"
         for n, (effects, _), cmp in zip(owner, models, cmps):
             values = ", ".join(f"{k}={v:.4g}" for k, v in effects[0].values.items())
             progress(f"screening{at}: {n} {values}: score {_score(cmp)}")
-    best = grid_best(models, owner, cmps)
+    best = grid_best(models, owner, cmps) if surface is None else \
+        surface_grid_best(models, owner, cmps, surface.baseline, surface.full_seeds)
     order = sorted(names, key=lambda n: best[n][0])
     top = best[order[0]][0]
     kept = [n for i, n in enumerate(order) if i < SCREEN_KEEP or best[n][0] - top < SCREEN_DBIC]
     record = dict(seeds=seeds, keep=SCREEN_KEEP, dbic=SCREEN_DBIC,
+                  by="grid" if surface is None else "surface",
                   candidates=[dict(effect=n, params=best[n][1], score=best[n][2],
                                    bic=best[n][0], dbic=best[n][0] - top, kept=n in kept)
                               for n in order])
@@ -475,7 +524,8 @@ def screening_sentence(record: dict) -> str:
     if not dropped:
         return ""
     seeds = "all the seeds" if record["seeds"] is None else f"{record['seeds']} seeds"
-    return (f" Screened out on their coarse grid at {seeds} (BIC at least "
+    grid = "coarse grid's response surface" if record.get("by") == "surface" else "coarse grid"
+    return (f" Screened out on their {grid} at {seeds} (BIC at least "
             f"{record['dbic']:g} behind the best there): "
             + ", ".join(f"{c['effect']} (+{c['dbic']:.1f})" for c in dropped) + ".")
 

@@ -68,8 +68,8 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
         planned_runs = per_model * (1 + 2 * len(names)) + (grids + 1) * half   # on all
     else:
         planned_runs = per_model * planned
-    if screen and len(names) > SCREEN_KEEP:                     # the screening's grids
-        screened = evaluate.screening()
+    if screen and len(names) > SCREEN_KEEP and search != "surface":   # its own grids
+        screened = evaluate.screening()      # (the surface search screens on the grids it runs)
         planned += grids
         planned_runs += grids * (per_model if screened is None else screened.runs_per_model())
     if limits == "all":                                         # the scans beside the best
