@@ -42,6 +42,7 @@ share them; a draw costs its truth runs (and, in detection or with --fit-alarms,
     python benchmarks/diagnose_power.py --part surface_grids   # ... on their surfaces
     python benchmarks/diagnose_power.py --part surface --draw-ids 0   # both searches
     python benchmarks/diagnose_power.py --part surface --draw-ids 0 --redo-surface
+    python benchmarks/diagnose_power.py --part surface --draw-ids 0 --surface-screen
     python benchmarks/diagnose_power.py --report
 """
 
@@ -77,6 +78,7 @@ RESULTS = ROOT / "benchmarks" / "results" / "diagnose_power.json"
 SCREENED = ROOT / "benchmarks" / "results" / "diagnose_power_screened.json"
 GRIDS = ROOT / "benchmarks" / "results" / "diagnose_power_grids.json"
 SURFACE = ROOT / "benchmarks" / "results" / "diagnose_power_surface.json"
+SURFACE_SCREENED = ROOT / "benchmarks" / "results" / "diagnose_power_surface_screened.json"
 SURFACE_GRIDS = ROOT / "benchmarks" / "results" / "diagnose_power_surface_grids.json"
 PNG = ROOT / "docs" / "validation" / "diagnose_power.png"
 # three strengths per effect, about a factor 2 apart, from about the detection limit at 5%
@@ -315,7 +317,8 @@ def both_searches(study, entry: dict, args, kept: dict | None = None) -> dict:
         out["bracket"] = old
     for search in ("bracket", "surface")[old is not None:]:
         out[search] = one_draw(study, _hidden(entry), entry["draw"], entry["noise"],
-                               args.seeds, args.truth_seeds, args.workers, search=search)
+                               args.seeds, args.truth_seeds, args.workers, search=search,
+                               screen=search == "surface" and args.surface_screen)
         print(f"  {search}: {out[search]['status']} {out[search]['diagnosed'] or ''} "
               f"{out[search]['params']} ({out[search]['wall_s']:.0f} s)", flush=True)
     out["stored_verdict_replayed"] = (out["bracket"]["status"], out["bracket"]["diagnosed"]) \
@@ -447,17 +450,23 @@ def main() -> int:
     ap.add_argument("--redo-surface", action="store_true", help="surface: diagnose the "
                     "entries already in its results again by the surface search, keeping "
                     "their bracket side (after a change to the surface search alone)")
+    ap.add_argument("--surface-screen", action="store_true", help="surface: the surface "
+                    "search with its screening (diagnose --search surface --screen); results "
+                    "in diagnose_power_surface_screened.json")
     ap.add_argument("--report", action="store_true")
     args = ap.parse_args()
     entries, checks, ranks = read_entries(RESULTS), read_entries(SCREENED), read_entries(GRIDS)
     pairs, surface_ranks = read_entries(SURFACE), read_entries(SURFACE_GRIDS)
     if args.part == "surface" and not args.report:
         chosen = [e for e in entries if args.draw_ids is None or e["draw"] in args.draw_ids]
-        kept = {}
-        if args.redo_surface:       # the surface's code changed: its side again, not the bracket's
-            kept = {(p["hidden"], p["draw"]): p["bracket"] for p in pairs}
+        kept = {(p["hidden"], p["draw"]): p["bracket"] for p in pairs}
+        path = SURFACE
+        if args.surface_screen:     # its own file; the bracket sides replayed so far kept
+            path = SURFACE_SCREENED
+            pairs = read_entries(path)
+        elif args.redo_surface:     # the surface's code changed: its side again, not the bracket's
             pairs = []
-        replay_fitted(chosen, pairs, SURFACE, lambda st, e: both_searches(st, e, args, kept),
+        replay_fitted(chosen, pairs, path, lambda st, e: both_searches(st, e, args, kept),
                       "surface")
         print(surface_report(pairs))
         return 0
@@ -504,6 +513,7 @@ def main() -> int:
     print(grid_report(ranks))
     print(surface_grid_report(surface_ranks))
     print(surface_report(pairs))
+    print("with the surface's screening: " + surface_report(read_entries(SURFACE_SCREENED)))
     return 0
 
 

@@ -84,12 +84,16 @@ def diagnose_cmd(
                                "nothing_missing: one grid per candidate), all (also each "
                                "other candidate beside an explanation: one grid more each), "
                                "none."),
-    screen: bool = typer.Option(False, "--screen/--no-screen", help="A flag: with more than two "
-                                "candidates, first a coarse grid of each on half the seeds, "
-                                "then the full fit of the front-runners only (those within 10 "
-                                "of the best BIC, at least two). Off by default (every one "
-                                "fitted in full): on the detection benchmark it dropped the "
-                                "hidden effect in 2 of 17 diagnoses."),
+    screen: Optional[bool] = typer.Option(None, "--screen/--no-screen", help="A flag: with "
+                                          "more than two candidates, first a look at each "
+                                          "one's coarse grid on half the seeds, then the full "
+                                          "fit of the front-runners only (those within 10 of "
+                                          "the best BIC, at least two). Default: on with "
+                                          "--search surface, which judges each by the minimum "
+                                          "of its grid's response surface (it kept the hidden "
+                                          "effect in 29 of 29 diagnoses of the detection "
+                                          "benchmark); off with --search bracket, which judges "
+                                          "by the best grid point (it dropped it in 2 of 17)."),
     reuse_settle: bool = typer.Option(False, "--reuse-settle/--settle-each", help="A flag: "
                                       "models whose added effects leave a settled bed as it "
                                       "is (air drag) are released from the baseline's settled "
@@ -101,14 +105,13 @@ def diagnose_cmd(
                                    "study's cases at 0.75 and 1.5 times their opening (a "
                                    "pass's width, a silo's orifice) and rank what those new "
                                    "cases would show (2 models x cases x 2 x seeds new runs)."),
-    search: str = typer.Option("bracket", "--search", help="How each candidate is fitted: "
-                               "bracket (the default: a coarse grid of 5 points refined by "
-                               "4-6 golden-section steps, all on all the seeds) or surface "
-                               "(the grid on half the seeds, each measured value's response "
-                               "interpolated and the predicted chi-square minimised, then "
-                               "two points on all the seeds: about 0.5x the runs; not yet "
-                               "shown to give the bracket's answers, its sigma not yet "
-                               "reliable: see the README)."),
+    search: str = typer.Option("surface", "--search", help="How each candidate is fitted: "
+                               "surface (the default: the coarse grid of 5 points on half "
+                               "the seeds, each measured value's response interpolated and "
+                               "the chi-square it predicts minimised, then two points on all "
+                               "the seeds) or bracket (the search before it: the grid refined "
+                               "by 4-6 golden-section steps, all on all the seeds; about 2.7x "
+                               "the runs). See the README, \"How a candidate is fitted\"."),
     *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""

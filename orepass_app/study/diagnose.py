@@ -1,17 +1,18 @@
 """Which physical effect is missing? Calibrate each candidate, rank them by evidence.
 
 For every candidate effect its parameters are fitted within their physical bounds, all on the
-same seeds (common random numbers). The default search ("bracket") runs a coarse grid over the
-bounds and refines the best point's bracket by golden-section steps on chi-square itself, all
-on all the seeds. The surface search ("surface", opt-in) runs the grid and the baseline on half
-the seeds, interpolates every measured value's response through the three points around the
-best and takes the minimum of the chi-square that response predicts at the full seeds
-(response_surface.py); that point is evaluated on all the seeds, added, and the minimum of the
-surface through it evaluated too (`_Search._refined`): about 570 runs for a default diagnosis
-of the quick study against 1,100. Without that second point it named plate friction for a
-hidden cohesion on the confusion benchmark and its fits lay 16-33% low (the interpolation
-over a factor-3 grid is biased, benchmarks/surface_interpolation.py); with it the six
-verdicts are the bracket's, but its sigma is not yet reliable, so it is not the default.
+same seeds (common random numbers). The default search ("surface") runs a coarse grid over the
+bounds and the baseline on half the seeds, interpolates every measured value's response
+through the three points around the best and takes the minimum of the chi-square that
+response predicts at the full seeds (response_surface.py); that point is evaluated on all the
+seeds, added, and the minimum of the surface through it evaluated too (`_Search._refined`).
+Without that second point it named plate friction for a hidden cohesion on the confusion
+benchmark and its fits lay 16-33% low (the interpolation over a factor-3 grid is biased,
+benchmarks/surface_interpolation.py); with it the verdicts are the bracket's. The bracket
+search ("bracket", the default before) refines the best grid point's bracket by
+golden-section steps on chi-square itself, all on all the seeds: about 1,100 runs for a
+default diagnosis of the quick study, against about 410 for the surface search with its
+screening.
 Candidates are ranked by the
 Bayesian information criterion, BIC = chi^2 + k ln N (k fitted parameters, N measured values;
 Schwarz 1978), which penalises every added parameter; a BIC difference under 2 is "not worth
@@ -26,16 +27,18 @@ something outside the library is missing). A candidate that is a value rather th
 "nothing is missing, a value is off"; one that is a solver artefact (local_damping, offered
 only when asked for) as "matched only numerically".
 
-Screening (`screen=True`, more than SCREEN_KEEP candidates; off by default: on the detection
-benchmark, benchmarks/diagnose_power.py --screen-check, it dropped the hidden effect in 2 of 17
-diagnoses): first every candidate's coarse grid on half the
+Screening (`screen`, more than SCREEN_KEEP candidates; by default on with the surface search
+and off with the bracket search): first a look at every candidate's coarse grid on half the
 seeds (Evaluator.screening; at least 2 seeds per case), then the full search only for the
 front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate within
-SCREEN_DBIC of the best. A candidate that far behind on its own grid would need its
-refinement to gain more than "very strong" evidence (Kass & Raftery: over 10) to catch up.
-The screened runs are the first seeds of the full ones, so the full grid runs only the rest;
-the dropped candidates and their screening BIC are in the result ("screening") and the
-verdict's text.
+SCREEN_DBIC of the best. The surface search judges each candidate by the minimum its grid's
+response surface predicts for the full seeds, on the grids it runs anyway: on the detection
+benchmark (benchmarks/diagnose_power.py --part surface_grids, 29 fitted diagnoses) the hidden
+effect came first in 27, second in 2, at most 4.5 BIC behind, so it was kept in all 29. The
+bracket search's screening judges by the best grid point: it dropped the hidden effect in 2
+of 17 (3rd, up to 32 BIC behind: the grid points straddle the value). The screened runs are
+the first seeds of the full ones; the dropped candidates and their screening BIC are in the
+result ("screening") and the verdict's text.
 """
 
 from __future__ import annotations
@@ -59,7 +62,7 @@ BOUND_TOLERANCE = 0.02   # a fit within 2% of the range from a bound sits at the
 GOLDEN = (math.sqrt(5) - 1) / 2
 SCREEN_KEEP = 2          # front-runners always fitted in full after screening
 SCREEN_DBIC = 10.0       # ... and every candidate this close to the screening's best
-SEARCHES = ("bracket", "surface")   # the default first (module doc)
+SEARCHES = ("surface", "bracket")   # the default first (module doc)
 
 
 
@@ -131,7 +134,7 @@ def _as_batch(evaluate: Callable) -> Callable:
         (lambda models: [evaluate(effects) for effects, _ in models])
 
 
-def planned_evaluations(name: str, search: str = "bracket") -> int:
+def planned_evaluations(name: str, search: str = SEARCHES[0]) -> int:
     """At most this many evaluations fit candidate `name` (grid and refinement per parameter;
     fewer where a refinement point repeats one already computed), not counting the final one
     at the fit (which the bracket search has usually made already)."""
@@ -238,22 +241,27 @@ class _Search:
     def _refined(self, key: str, params: dict, xs: list[float], cmps: list):
         """The surface's minimum evaluated on all the seeds, that point added to the grid and
         the minimum of the surface through it evaluated too (the interpolation then spans
-        less than a grid step); the better evaluated of the two, and the second's sigma."""
+        less than a grid step); the better evaluated of the two (or of any point evaluated
+        on the same seeds), and the second's sigma."""
         v1, s1 = self._surface(key, params, xs, cmps)
         if self.surface.full_many is None:
             return v1, s1
+        # where the grid itself ran on all the seeds (a study too small for a half-seed
+        # view), its points compete with the two as evaluated: the same seeds, the same noise
+        full_grid = all(dict(getattr(c, "seeds", None) or {}) == self.surface.full_seeds
+                        for c in cmps)
+        tried = [(chi2_total(c), x) for x, c in zip(xs, cmps)] if full_grid else []
         self.on_full = True
         (first,) = yield [{**params, key: v1}]
-        chi1 = self._chi({**params, key: v1}, first)
+        tried.append((self._chi({**params, key: v1}, first), v1))
         nodes = [(x, c) for x, c in zip(xs, cmps) if x != v1] + [(v1, first)]
         v2, s2 = self._surface(key, params, [x for x, _ in nodes], [c for _, c in nodes])
         p = get_effect(self.name).params[key]
-        if abs(v2 - v1) <= 1e-9 * (p.hi - p.lo):
-            self.on_full = False
-            return v1, s2
-        (second,) = yield [{**params, key: v2}]
+        if abs(v2 - v1) > 1e-9 * (p.hi - p.lo):
+            (second,) = yield [{**params, key: v2}]
+            tried.append((self._chi({**params, key: v2}, second), v2))
         self.on_full = False
-        return (v2 if self._chi({**params, key: v2}, second) <= chi1 else v1), s2
+        return min(tried)[1], s2
 
     def _steps(self, start: dict[str, float]):
         cls = get_effect(self.name)
@@ -308,7 +316,7 @@ LIMITS = ("auto", "all", "none")   # auto: after nothing_missing; all: after exp
 def diagnose(evaluate: Callable, candidates: list[str],
              progress: Callable[[str], None] | None = None,
              partial: dict | None = None, limits: str = "auto",
-             screen: bool = False, new_cases: bool = False,
+             screen: bool | None = None, new_cases: bool = False,
              search: str = SEARCHES[0]) -> dict:
     """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready).
 
@@ -317,12 +325,14 @@ def diagnose(evaluate: Callable, candidates: list[str],
     can still show what it has. An `evaluate` with a `many` method (the Evaluator) gets each
     round of every candidate's search as one batch. `limits` (LIMITS): when to scan the
     candidates for the largest value these data could miss (limits.py). `screen`: a first
-    look at every candidate before the full search of the front-runners (module doc).
+    look at every candidate before the full search of the front-runners (module doc; None:
+    with the surface search only, whose screening is safe on the detection benchmark).
     `new_cases`: where the next measurement is ranked, also run the two best on the study's
     cases at other openings (new_cases.py). `search` (SEARCHES): how each candidate is fitted
     (module doc)."""
     if search not in SEARCHES:
         raise ValueError(f"search {search!r} is not one of {', '.join(SEARCHES)}")
+    screen = search == "surface" if screen is None else screen
     partial = {} if partial is None else partial
     base = evaluate(())
     n = len(base.rows)
