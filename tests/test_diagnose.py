@@ -170,8 +170,11 @@ def test_user_effect_hidden_by_synth_is_named_and_recovered(tmp_path):
     # calibrated score within 1.5x the noise floor: the true model's own score on these data
     floor = ev((EffectSpec.of("fluid_drag", {"c": 5.0}),)).score
     assert best["score"] <= 1.5 * max(floor, 1.0)
-    # air drag within its physical bounds (C_d <= 1.5) cannot explain a strong slow-down
-    assert other["params"]["c_d"] > 0 and other["score"] > result["baseline"]["band_99"][1]
+    # air drag within its physical bounds (C_d <= 1.5) cannot explain a strong slow-down: on
+    # these 6-8 mm grains its force is under 1% of their weight, so its best C_d is set by the
+    # seeds' noise (0 or 0.019, by the search and the CPU's float paths) and its score stays high
+    assert other["score"] > result["baseline"]["band_99"][1]
+    assert other["score"] >= 0.9 * result["baseline"]["score"]
 
 
 def test_diagnose_cli_json_has_the_contract_keys(tmp_path):
