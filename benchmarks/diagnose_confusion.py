@@ -10,13 +10,14 @@ finish, so an interrupted sweep resumes where it stopped (entries already there 
     python benchmarks/diagnose_confusion.py                        # the default sweep
     python benchmarks/diagnose_confusion.py --hidden plate_friction:mu_p=0.01 --replicates 2
     python benchmarks/diagnose_confusion.py --report                # print the matrix only
-    python benchmarks/diagnose_confusion.py --no-screen --results results/x.json   # no screening
+    python benchmarks/diagnose_confusion.py --screen --results results/x.json   # screening
     python benchmarks/diagnose_confusion.py --reuse-settle ...      # diagnose --reuse-settle
-    python benchmarks/diagnose_confusion.py --no-screen --search bracket --results results/b.json
+    python benchmarks/diagnose_confusion.py --search bracket --results results/b.json
 
-With screening (diagnose's default) each entry also records the screening: which candidates it
-kept, and the hidden effect's place and BIC distance there (the check that screening never
-drops the true effect; the report counts the drops).
+The defaults are diagnose's (the surface search, no screening). With `--screen` each entry
+also records the screening: which candidates it kept, and the hidden effect's place and BIC
+distance there (the check that screening never drops the true effect; the report counts the
+drops).
 
 A hidden effect that leaves no mark above the noise should come back "nothing_missing": that is
 the right answer for it, and the matrix shows it as such.
@@ -38,7 +39,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from orepass_app.runs.cache import RunCache  # noqa: E402
-from orepass_app.study.diagnose import diagnose  # noqa: E402
+from orepass_app.study.diagnose import SEARCHES, diagnose  # noqa: E402
 from orepass_app.effects import EffectSpec, default_candidates  # noqa: E402
 from orepass_app.runs.ensemble import run_study  # noqa: E402
 from orepass_app.runs.settings import RunSettings  # noqa: E402
@@ -56,8 +57,8 @@ DEFAULT_HIDDEN = ["none", "plate_friction:mu_p=0.01", "wall_friction:scale=0.6",
 
 
 def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
-              noise: float, workers: int, screen: bool = True,
-              reuse_settle: bool = False, search: str = "bracket") -> dict:
+              noise: float, workers: int, screen: bool = False,
+              reuse_settle: bool = False, search: str = SEARCHES[0]) -> dict:
     t0 = time.perf_counter()
     effects = () if hidden == "none" else (EffectSpec.parse(hidden, "--hidden"),)
     truth = dataclasses.replace(study.with_effects(effects) if effects else study,
@@ -137,13 +138,15 @@ def main() -> int:
     ap.add_argument("--noise", type=float, default=0.02)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--report", action="store_true")
-    ap.add_argument("--no-screen", dest="screen", action="store_false",
-                    help="fit every candidate in full (diagnose --no-screen)")
+    ap.add_argument("--screen", action=argparse.BooleanOptionalAction, default=False,
+                    help="screen the candidates before the full fits (diagnose --screen; "
+                         "off by default, as there)")
     ap.add_argument("--reuse-settle", action="store_true",
                     help="steer the search by runs released from the baseline's settle "
                          "(diagnose --reuse-settle)")
-    ap.add_argument("--search", choices=("bracket", "surface"), default="bracket",
-                    help="how diagnose fits each candidate (diagnose --search)")
+    ap.add_argument("--search", choices=SEARCHES, default=SEARCHES[0],
+                    help="how diagnose fits each candidate (diagnose --search; default: "
+                         "diagnose's)")
     ap.add_argument("--results", type=Path, default=RESULTS, help="the JSON to resume and write")
     args = ap.parse_args()
     out = args.results

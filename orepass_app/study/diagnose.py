@@ -27,16 +27,18 @@ something outside the library is missing). A candidate that is a value rather th
 "nothing is missing, a value is off"; one that is a solver artefact (local_damping, offered
 only when asked for) as "matched only numerically".
 
-Screening (`screen`, more than SCREEN_KEEP candidates; by default on with the surface search
-and off with the bracket search): first a look at every candidate's coarse grid on half the
+Screening (`screen`, more than SCREEN_KEEP candidates; off by default): first a look at every candidate's coarse grid on half the
 seeds (Evaluator.screening; at least 2 seeds per case), then the full search only for the
 front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate within
 SCREEN_DBIC of the best. The surface search judges each candidate by the minimum its grid's
 response surface predicts for the full seeds, on the grids it runs anyway: on the detection
 benchmark (benchmarks/diagnose_power.py --part surface_grids, 29 fitted diagnoses) the hidden
-effect came first in 27, second in 2, at most 4.5 BIC behind, so it was kept in all 29. The
-bracket search's screening judges by the best grid point: it dropped the hidden effect in 2
-of 17 (3rd, up to 32 BIC behind: the grid points straddle the value). The screened runs are
+effect came first in 27, second in 2, at most 4.5 BIC behind, so it was kept in all 29; but on
+the confusion benchmark (hidden cohesion, 2% noise, 3 seeds) it put cohesion 18.7 BIC behind
+the best and dropped it, where the full fits put it 4.2 behind: the surface's minimum from
+half the seeds is off by more than SCREEN_DBIC. The bracket search's screening judges by the
+best grid point: it dropped the hidden effect in 2 of 17 (3rd, up to 32 BIC behind: the grid
+points straddle the value). The screened runs are
 the first seeds of the full ones; the dropped candidates and their screening BIC are in the
 result ("screening") and the verdict's text.
 """
@@ -316,7 +318,7 @@ LIMITS = ("auto", "all", "none")   # auto: after nothing_missing; all: after exp
 def diagnose(evaluate: Callable, candidates: list[str],
              progress: Callable[[str], None] | None = None,
              partial: dict | None = None, limits: str = "auto",
-             screen: bool | None = None, new_cases: bool = False,
+             screen: bool = False, new_cases: bool = False,
              search: str = SEARCHES[0]) -> dict:
     """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready).
 
@@ -325,14 +327,13 @@ def diagnose(evaluate: Callable, candidates: list[str],
     can still show what it has. An `evaluate` with a `many` method (the Evaluator) gets each
     round of every candidate's search as one batch. `limits` (LIMITS): when to scan the
     candidates for the largest value these data could miss (limits.py). `screen`: a first
-    look at every candidate before the full search of the front-runners (module doc; None:
-    with the surface search only, whose screening is safe on the detection benchmark).
+    look at every candidate before the full search of the front-runners (module doc; off by
+    default: it can drop a candidate that the full fits put close to the best).
     `new_cases`: where the next measurement is ranked, also run the two best on the study's
     cases at other openings (new_cases.py). `search` (SEARCHES): how each candidate is fitted
     (module doc)."""
     if search not in SEARCHES:
         raise ValueError(f"search {search!r} is not one of {', '.join(SEARCHES)}")
-    screen = search == "surface" if screen is None else screen
     partial = {} if partial is None else partial
     base = evaluate(())
     n = len(base.rows)

@@ -31,12 +31,12 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                    candidates: list[str] | None, settings: RunSettings, *,
                    seeds: int | None = None, out_dir: Path | None = None,
                    watch: Watcher = Watcher(), limits: str = "auto",
-                   screen: bool | None = None, reuse_settle: bool = False,
+                   screen: bool = False, reuse_settle: bool = False,
                    new_cases: bool = False, search: str = SEARCHES[0]) -> dict:
     """`candidates` None: every physics and value effect (effects.default_candidates).
     `limits`: when to scan for what the data could miss (diagnose.LIMITS); `screen`: a
-    first look at every candidate before the full fit of the front-runners (None: with the
-    surface search only); `reuse_settle`:
+    first look at every candidate before the full fit of the front-runners (off by default:
+    diagnose's module doc); `reuse_settle`:
     the search releases every model from the baseline's settled state (engine/settled.py),
     each fitted candidate is then evaluated by the full path; `new_cases`: the two best also
     run on the cases at other openings when the next measurement is ranked (new_cases.py);
@@ -47,7 +47,6 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
         raise InputError("", "--limits", f"{limits!r} is not one of {', '.join(LIMITS)}")
     if search not in SEARCHES:
         raise InputError("", "--search", f"{search!r} is not one of {', '.join(SEARCHES)}")
-    screen = search == "surface" if screen is None else screen      # diagnose's rule
     unknown = [n for n in names if n not in available()]
     if unknown or not names:
         raise InputError("", "--candidates", f"unknown effect(s) {', '.join(unknown)}; "
