@@ -186,9 +186,10 @@ def diagnose(study: str | Path | Study, measurements=None, candidates: list[str]
     candidate is evaluated again by the full path for the verdict. `new_cases`: where the
     two best are close, also run both on the study's cases at other openings (x0.75, x1.5)
     and rank what those new cases would show. `search`: "surface" (the default: each
-    candidate fitted from its grid on half the seeds, then two points on all of them) or
-    "bracket" (the search before it: the coarse grid refined by golden-section steps on all
-    the seeds, about 2.7 times the runs with screening on; see the README)."""
+    candidate fitted from its grid on half the seeds, then two points on all of them; the two
+    best, when within 10 BIC, fitted again by the bracket) or "bracket" (the search before
+    it: the coarse grid refined by golden-section steps on all the seeds, about 2.2 times the
+    runs; see the README)."""
     from .study.diagnose_study import diagnose_study
 
     return Diagnosis(diagnose_study(study, measurements, candidates,

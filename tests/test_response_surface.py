@@ -26,6 +26,7 @@ TRUE_MU = 0.012
 VALUES = 12
 FULL_SEEDS = 4
 GRID_SEEDS = 2
+COHESION_TWIN = 0.15   # the gamma at which the stand-in cohesion makes the data
 SPREAD = 0.03          # seed-to-seed sd of each value, relative (a quick pass's probes: 2-5%)
 NOISE = 0.02           # the measurements' relative sigma, as synth --noise 0.02
 
@@ -219,7 +220,8 @@ def test_too_few_or_unordered_points_are_refused():
 class _Smooth:
     """An evaluator on the values above: plate friction reproduces them at TRUE_MU; wall
     friction only scales the baseline's values (it cannot make the fall's shape); air drag
-    (in the screening's test) makes every value faster. Its
+    (in the screening's test) makes every value faster; cohesion is plate friction's twin
+    (the same response at gamma = COHESION_TWIN). Its
     `screening()` view runs GRID_SEEDS; every batch is logged with its seeds."""
 
     def __init__(self, seeds: int = FULL_SEEDS, log: list | None = None):
@@ -244,6 +246,9 @@ class _Smooth:
                     means = [_response(v["mu_p"], i) for i in range(VALUES)]
                 elif e.name == "air_drag":          # only ever faster: far behind
                     means = [m * (1 + 0.3 * (1 + v["c_d"])) for m in means]
+                elif e.name == "cohesion":          # plate friction's twin: a close call
+                    means = [_response(v["gamma"] * TRUE_MU / COHESION_TWIN, i)
+                             for i in range(VALUES)]
                 else:
                     means = [m * (0.9 + 0.1 * v["scale"]) for m in means]
             samples = [[m * (1 + SPREAD * (-1) ** j) for j in range(self.seeds)]
@@ -281,6 +286,32 @@ def test_a_diagnosis_by_the_surface_asks_each_grid_once_at_half_the_seeds_then_t
     grid = [p for p in best["path"] if p["seeds"] == GRID_SEEDS]
     assert len(grid) == GRID_POINTS and len(best["path"]) - len(grid) == len(asked)
     assert best["surface"]["interval"]["mu_p"][0] < TRUE_MU < best["surface"]["interval"]["mu_p"][1]
+    assert "close_call" not in res          # wall friction is far behind: no refit
+
+
+def test_a_close_call_between_the_two_best_is_fitted_again_by_the_bracket():
+    """Two candidates that both make the data (within CLOSE_DBIC): both are fitted again by
+    the bracket search on all the seeds, so the verdict between them compares fits made the
+    same way; their fits and BICs are then the bracket search's own, the surface's fits are
+    kept in the record, and the third candidate, far behind, keeps its surface fit."""
+    from orepass_app.study.diagnose import CLOSE_DBIC, GOLDEN, REFINE_STEPS, diagnose
+
+    names = ["plate_friction", "cohesion", "wall_friction"]
+    res = diagnose(_Smooth(), names, limits="none", search="surface")
+    rec = res["close_call"]
+    assert sorted(rec["refitted"]) == ["cohesion", "plate_friction"] and rec["dbic"] == CLOSE_DBIC
+    assert sorted(f["effect"] for f in rec["surface_fits"]) == ["cohesion", "plate_friction"]
+    bracket = diagnose(_Smooth(), names, limits="none", search="bracket")
+    by = {c["effect"]: c for c in res["candidates"]}
+    ref = {c["effect"]: c for c in bracket["candidates"]}
+    for n in rec["refitted"]:
+        assert by[n]["params"] == ref[n]["params"] and by[n]["bic"] == ref[n]["bic"], n
+        assert by[n]["surface"] is None
+        assert {p["seeds"] for p in by[n]["path"]} == {FULL_SEEDS}, n
+    assert by["wall_friction"]["surface"] is not None
+    # the bracket's resolution: three golden-section steps between the grid points 0.1 and 0.3
+    assert by["cohesion"]["params"]["gamma"] == pytest.approx(COHESION_TWIN,
+                                                              abs=0.2 * GOLDEN ** REFINE_STEPS)
 
 
 def test_a_screening_by_the_surface_uses_its_grids_and_fits_only_the_front_runners():

@@ -107,9 +107,11 @@ def diagnose_cmd(
                                "surface (the default: the coarse grid of 5 points on half "
                                "the seeds, each measured value's response interpolated and "
                                "the chi-square it predicts minimised, then two points on all "
-                               "the seeds) or bracket (the search before it: the grid refined "
-                               "by 4-6 golden-section steps, all on all the seeds; about 2.7x "
-                               "the runs). See the README, \"How a candidate is fitted\"."),
+                               "the seeds; when the two best lie within 10 BIC, both fitted "
+                               "again by the bracket) or bracket (the search before it: the "
+                               "grid refined by 4-6 golden-section steps, all on all the "
+                               "seeds; about 2.2x the runs). See the README, \"How a "
+                               "candidate is fitted\"."),
     *, settings, serve=None,
 ):
     """Which physical effect is missing: fit each candidate, rank by evidence, give a verdict."""

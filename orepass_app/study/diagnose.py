@@ -8,11 +8,14 @@ response predicts at the full seeds (response_surface.py); that point is evaluat
 seeds, added, and the minimum of the surface through it evaluated too (`_Search._refined`).
 Without that second point it named plate friction for a hidden cohesion on the confusion
 benchmark and its fits lay 16-33% low (the interpolation over a factor-3 grid is biased,
-benchmarks/surface_interpolation.py); with it the verdicts are the bracket's. The bracket
-search ("bracket", the default before) refines the best grid point's bracket by
-golden-section steps on chi-square itself, all on all the seeds: about 1,100 runs for a
-default diagnosis of the quick study, against about 410 for the surface search with its
-screening.
+benchmarks/surface_interpolation.py). When the two best lie within CLOSE_DBIC, both are
+fitted again by the bracket search (`_close_call`): the verdict between them then compares
+fits made the same way (without it a hidden cohesion came out "unexplained", a wall friction
+at its bound 4.2 BIC ahead, where the bracket names cohesion 6.7 ahead). The bracket search
+("bracket", the default before) refines the best grid point's bracket by golden-section
+steps on chi-square itself, all on all the seeds: about 1,100 runs for a default diagnosis
+of the quick study (825 with three seeds), against about 505 for the surface search when the
+call is clear.
 Candidates are ranked by the
 Bayesian information criterion, BIC = chi^2 + k ln N (k fitted parameters, N measured values;
 Schwarz 1978), which penalises every added parameter; a BIC difference under 2 is "not worth
@@ -64,6 +67,7 @@ BOUND_TOLERANCE = 0.02   # a fit within 2% of the range from a bound sits at the
 GOLDEN = (math.sqrt(5) - 1) / 2
 SCREEN_KEEP = 2          # front-runners always fitted in full after screening
 SCREEN_DBIC = 10.0       # ... and every candidate this close to the screening's best
+CLOSE_DBIC = 10.0        # surface search: two best this close are fitted again by the bracket
 SEARCHES = ("surface", "bracket")   # the default first (module doc)
 
 
@@ -356,12 +360,42 @@ def diagnose(evaluate: Callable, candidates: list[str],
         partial["screening"] = screening
     fits = fit_effects(names, ask, progress=progress, surface=surface,
                        searching=partial.setdefault("searching", {}))
-    # kept until each fit's evaluation comes back: an interrupt there keeps the searches
-    partial["searching"] = {n: list(fits[n][2]) for n in names}
     # each fit evaluated by the full path (every model settled with its own effects), where
     # the search went by the released one (Evaluator.reuse_settle)
     full = getattr(evaluate, "full_path", lambda: evaluate)()
     confirm = many if full is evaluate else _remembered(_as_batch(full))
+    finals = _evaluated(names, fits, confirm, base_failing, surface, partial, out)
+    close = _close_call(out) if surface is not None else []
+    if close:                                  # the two best fitted again by the bracket
+        replaced = [dict(effect=c.effect, params=c.params, score=c.score, bic=c.bic)
+                    for c in out if c.effect in close]
+        if progress:
+            progress(f"close call: {close[0]} and {close[1]} within {CLOSE_DBIC:g} BIC, both "
+                     "fitted again by the bracket search")
+        out = [c for c in out if c.effect not in close]
+        partial["candidates"] = [c.to_json_dict() for c in out]
+        refits = fit_effects(close, many, progress=progress, searching=partial["searching"])
+        finals.update(_evaluated(close, refits, confirm, base_failing, None, partial, out))
+    out.sort(key=lambda c: c.bic)
+    result = dict(baseline=baseline, candidates=[c.to_json_dict() for c in out],
+                  verdict=verdict(baseline, out, band))
+    if screening is not None:
+        result["screening"] = screening
+        result["verdict"]["text"] += screening_sentence(screening)
+    if close:
+        result["close_call"] = dict(dbic=CLOSE_DBIC, refitted=close, surface_fits=replaced)
+    _add_limits(result, limits, confirm, base, candidates, band[1], out, finals, progress)
+    _add_next_measurement(result, evaluate, out, new_cases)
+    return result
+
+
+def _evaluated(names: list[str], fits: dict, confirm: Callable, base_failing: set,
+               surface: SurfaceSearch | None, partial: dict,
+               out: list[Candidate]) -> dict[str, Comparison]:
+    """Each fit's evaluation on all the seeds, appended to `out` (and to `partial`) as a
+    Candidate; the comparisons by name. Until they come back `partial["searching"]` keeps the
+    searches, so an interrupt there loses nothing."""
+    partial.setdefault("searching", {}).update({n: list(fits[n][2]) for n in names})
     finals = confirm([((EffectSpec.of(n, fits[n][0]),), None) for n in names])
     for name, cmp in zip(names, finals):
         params, sigma, path = fits[name]
@@ -377,16 +411,21 @@ def diagnose(evaluate: Callable, candidates: list[str],
                              surface=_surface_record(surface, name)))
         partial.setdefault("candidates", []).append(out[-1].to_json_dict())
         partial["searching"].pop(name, None)
-    out.sort(key=lambda c: c.bic)
-    result = dict(baseline=baseline, candidates=[c.to_json_dict() for c in out],
-                  verdict=verdict(baseline, out, band))
-    if screening is not None:
-        result["screening"] = screening
-        result["verdict"]["text"] += screening_sentence(screening)
-    _add_limits(result, limits, confirm, base, candidates, band[1], out, finals, names,
-                progress)
-    _add_next_measurement(result, evaluate, out, new_cases)
-    return result
+    return dict(zip(names, finals))
+
+
+def _close_call(fitted: list[Candidate]) -> list[str]:
+    """The two best by BIC when they lie within CLOSE_DBIC (under Kass & Raftery's "very
+    strong"): the verdict between them is then decided by fits made the same way, by the
+    bracket search on all the seeds. The surface search's own candidates differ in how many
+    evaluations each had and on which seeds its grid ran, and the best of more noisy
+    evaluations is the luckier one: on the confusion benchmark its wall-friction fit at the
+    bound scored 0.615 where the bracket's scored 0.701, and the verdict turned from
+    cohesion to "unexplained"."""
+    ranked = sorted(fitted, key=lambda c: c.bic)
+    if len(ranked) < 2 or ranked[1].bic - ranked[0].bic >= CLOSE_DBIC:
+        return []
+    return [ranked[0].effect, ranked[1].effect]
 
 
 def _surface_record(surface: SurfaceSearch | None, name: str) -> dict | None:
@@ -571,7 +610,7 @@ def _add_next_measurement(result: dict, evaluate, ranked: list[Candidate],
 
 def _add_limits(result: dict, when: str, many: Callable, base: Comparison,
                 candidates: list[str], band_hi: float, fitted: list[Candidate],
-                finals: list[Comparison], names: list[str],
+                finals: dict[str, Comparison],
                 progress: Callable[[str], None] | None = None) -> None:
     """result["limits"] and the verdict's sentence: after nothing_missing every candidate
     scanned from the baseline (its search grid: the runs a first search round would make);
@@ -584,7 +623,7 @@ def _add_limits(result: dict, when: str, many: Callable, base: Comparison,
         origin, beside, others = base, (), list(candidates)
     elif v["status"] == "explained" and when == "all":
         best = next(c for c in fitted if c.effect == v["effect"])
-        origin = finals[names.index(best.effect)]
+        origin = finals[best.effect]
         beside = (EffectSpec.of(best.effect, best.params),)
         others = [n for n in candidates if n != best.effect]
     else:

@@ -67,6 +67,10 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     half = per_model if cheap is None else cheap.runs_per_model()
     if search == "surface":         # the grids and the baseline on half the seeds, two points
         planned_runs = per_model * (1 + 2 * len(names)) + (grids + 1) * half   # on all
+        if len(names) > 1:          # a close call: the two best fitted again by the bracket
+            close = sum(sorted((planned_evaluations(n, "bracket") for n in names))[-2:])
+            planned += close
+            planned_runs += per_model * close
     else:
         planned_runs = per_model * planned
     if screen and len(names) > SCREEN_KEEP and search != "surface":   # its own grids
