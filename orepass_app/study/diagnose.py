@@ -30,10 +30,10 @@ something outside the library is missing). A candidate that is a value rather th
 "nothing is missing, a value is off"; one that is a solver artefact (local_damping, offered
 only when asked for) as "matched only numerically".
 
-Screening (`screen`, more than SCREEN_KEEP candidates; off by default): first a look at every candidate's coarse grid on half the
-seeds (Evaluator.screening; at least 2 seeds per case), then the full search only for the
-front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate within
-SCREEN_DBIC of the best. The surface search judges each candidate by the minimum its grid's
+Screening (`screen`, more than SCREEN_KEEP candidates; off by default): first a look at every
+candidate's coarse grid on half the seeds (Evaluator.screening; at least 2 seeds per case),
+then the full search only for the front-runners: the SCREEN_KEEP best by the screening's BIC
+and every candidate within SCREEN_DBIC of the best. The surface search judges each candidate by the minimum its grid's
 response surface predicts for the full seeds, on the grids it runs anyway: on the detection
 benchmark (benchmarks/diagnose_power.py --part surface_grids, 29 fitted diagnoses) the hidden
 effect came first in 27, second in 2, at most 4.5 BIC behind, so it was kept in all 29; but on
@@ -41,9 +41,9 @@ the confusion benchmark (hidden cohesion, 2% noise, 3 seeds) it put cohesion 18.
 the best and dropped it, where the full fits put it 4.2 behind: the surface's minimum from
 half the seeds is off by more than SCREEN_DBIC. The bracket search's screening judges by the
 best grid point: it dropped the hidden effect in 2 of 17 (3rd, up to 32 BIC behind: the grid
-points straddle the value). The screened runs are
-the first seeds of the full ones; the dropped candidates and their screening BIC are in the
-result ("screening") and the verdict's text.
+points straddle the value). The screened runs are the first seeds of the full ones; the
+dropped candidates and their screening BIC are in the result ("screening") and the verdict's
+text.
 """
 
 from __future__ import annotations
