@@ -51,7 +51,10 @@ from orepass_app.study.synth import TRUTH_FIRST_SEED, synthesize  # noqa: E402
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from _common import machine_info, screening_record, write_json  # noqa: E402
 
-RESULTS = ROOT / "benchmarks" / "results" / "diagnose_confusion.json"
+# the default results of each search (a file holds one search's entries)
+RESULTS = {"bracket": ROOT / "benchmarks" / "results" / "diagnose_confusion.json",
+           "surface": ROOT / "benchmarks" / "results" /
+           "diagnose_confusion_surface_closecall.json"}
 DEFAULT_HIDDEN = ["none", "plate_friction:mu_p=0.01", "wall_friction:scale=0.6",
                   "rolling_resistance:mu_r=0.2", "cohesion:gamma=0.15", "air_drag:c_d=1.0"]
 
@@ -82,7 +85,8 @@ def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
                  text=v["text"], baseline_score=result["baseline"]["score"],
                  ranking=[(c["effect"], c["params"], c["score"], c["bic"])
                           for c in result["candidates"]],
-                 runs=ev.runs, wall_s=time.perf_counter() - t0)
+                 runs=ev.runs, wall_s=time.perf_counter() - t0,
+                 close_call=result.get("close_call"))
     if effects:
         true_name, true_values = effects[0].name, effects[0].values
         if v["effect"] == true_name:
@@ -147,13 +151,19 @@ def main() -> int:
     ap.add_argument("--search", choices=SEARCHES, default=SEARCHES[0],
                     help="how diagnose fits each candidate (diagnose --search; default: "
                          "diagnose's)")
-    ap.add_argument("--results", type=Path, default=RESULTS, help="the JSON to resume and write")
+    ap.add_argument("--results", type=Path, default=None,
+                    help="the JSON to resume and write (default: the search's own in "
+                         "benchmarks/results)")
     args = ap.parse_args()
-    out = args.results
+    out = args.results or RESULTS[args.search]
     entries = json.loads(out.read_text())["entries"] if out.exists() else []
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {(e["hidden"], e["replicate"]) for e in entries}
+        other = {e.get("search", "bracket") for e in entries} - {args.search}
+        if other:
+            ap.error(f"{out} holds entries of the {', '.join(sorted(other))} search; give "
+                     "--results another file for this one")
         for rep in range(args.replicates):
             for hidden in args.hidden:
                 if (hidden, rep) in done:

@@ -297,8 +297,13 @@ def test_a_close_call_between_the_two_best_is_fitted_again_by_the_bracket():
     from orepass_app.study.diagnose import CLOSE_DBIC, GOLDEN, REFINE_STEPS, diagnose
 
     names = ["plate_friction", "cohesion", "wall_friction"]
-    res = diagnose(_Smooth(), names, limits="none", search="surface")
+    partial: dict = {}
+    res = diagnose(_Smooth(), names, limits="none", search="surface", partial=partial)
     rec = res["close_call"]
+    assert sorted(c["effect"] for c in res["candidates"]) == sorted(names)     # none twice
+    assert sorted(c["effect"] for c in partial["candidates"]) == sorted(names)
+    assert partial["searching"] == {} and partial["close_call"] == rec
+    assert "A close call" in res["verdict"]["text"]
     assert sorted(rec["refitted"]) == ["cohesion", "plate_friction"] and rec["dbic"] == CLOSE_DBIC
     assert sorted(f["effect"] for f in rec["surface_fits"]) == ["cohesion", "plate_friction"]
     bracket = diagnose(_Smooth(), names, limits="none", search="bracket")
@@ -339,3 +344,24 @@ def test_a_screening_by_the_surface_uses_its_grids_and_fits_only_the_front_runne
     plain = diagnose(_Smooth(), names, limits="none", search="surface")
     assert (res["verdict"]["effect"], res["verdict"]["params"]) == \
         (plain["verdict"]["effect"], plain["verdict"]["params"])
+
+
+def test_an_interrupt_during_the_close_call_keeps_every_fit_made():
+    """Ctrl-C while the bracket's grids of a close call run: the surface fits of the two best
+    are still in `partial` (replaced only when their refit's evaluation comes back), with the
+    record of the close call, so an interrupted diagnosis lists every candidate it fitted."""
+    from orepass_app.study.diagnose import diagnose
+
+    class _StopAtTheRefit(_Smooth):
+        def many(self, models):
+            if self.seeds == FULL_SEEDS and len(models) >= 2 * GRID_POINTS:   # two grids
+                raise KeyboardInterrupt
+            return super().many(models)
+
+    names = ["plate_friction", "cohesion", "wall_friction"]
+    partial: dict = {}
+    with pytest.raises(KeyboardInterrupt):
+        diagnose(_StopAtTheRefit(), names, limits="none", search="surface", partial=partial)
+    assert sorted(c["effect"] for c in partial["candidates"]) == sorted(names)
+    assert all(c["surface"] is not None for c in partial["candidates"])
+    assert sorted(partial["close_call"]["refitted"]) == ["cohesion", "plate_friction"]

@@ -31,19 +31,18 @@ something outside the library is missing). A candidate that is a value rather th
 only when asked for) as "matched only numerically".
 
 Screening (`screen`, more than SCREEN_KEEP candidates; off by default): first a look at every
-candidate's coarse grid on half the seeds (Evaluator.screening; at least 2 seeds per case),
-then the full search only for the front-runners: the SCREEN_KEEP best by the screening's BIC
-and every candidate within SCREEN_DBIC of the best. The surface search judges each candidate by the minimum its grid's
-response surface predicts for the full seeds, on the grids it runs anyway: on the detection
-benchmark (benchmarks/diagnose_power.py --part surface_grids, 29 fitted diagnoses) the hidden
-effect came first in 27, second in 2, at most 4.5 BIC behind, so it was kept in all 29; but on
-the confusion benchmark (hidden cohesion, 2% noise, 3 seeds) it put cohesion 18.7 BIC behind
-the best and dropped it, where the full fits put it 4.2 behind: the surface's minimum from
-half the seeds is off by more than SCREEN_DBIC. The bracket search's screening judges by the
-best grid point: it dropped the hidden effect in 2 of 17 (3rd, up to 32 BIC behind: the grid
-points straddle the value). The screened runs are the first seeds of the full ones; the
-dropped candidates and their screening BIC are in the result ("screening") and the verdict's
-text.
+candidate's coarse grid on half the seeds (Evaluator.screening; at least 2 seeds per case), then
+the full search only for the front-runners: the SCREEN_KEEP best by the screening's BIC and
+every candidate within SCREEN_DBIC of the best. The surface search judges each candidate by the
+minimum its grid's response surface predicts for the full seeds, on the grids it runs anyway: on
+the detection benchmark (benchmarks/diagnose_power.py --part surface_grids, 29 fitted diagnoses)
+the hidden effect came first in 27, second in 2, at most 4.5 BIC behind, so it was kept in all
+29; but on the confusion benchmark (hidden cohesion, 2% noise, 3 seeds) it put cohesion 18.7 BIC
+behind the best and dropped it, where the full fits put it 4.2 behind: the surface's minimum
+from half the seeds is off by more than SCREEN_DBIC. The bracket search's screening judges by
+the best grid point: it dropped the hidden effect in 2 of 17 (3rd, up to 32 BIC behind: the grid
+points straddle the value). The screened runs are the first seeds of the full ones; the dropped
+candidates and their screening BIC are in the result ("screening") and the verdict's text.
 """
 
 from __future__ import annotations
@@ -339,6 +338,7 @@ def diagnose(evaluate: Callable, candidates: list[str],
     if search not in SEARCHES:
         raise ValueError(f"search {search!r} is not one of {', '.join(SEARCHES)}")
     partial = {} if partial is None else partial
+    candidates = list(dict.fromkeys(candidates))        # a name given twice is one candidate
     base = evaluate(())
     n = len(base.rows)
     band = chi2_band(base.n_scored)
@@ -365,15 +365,19 @@ def diagnose(evaluate: Callable, candidates: list[str],
     full = getattr(evaluate, "full_path", lambda: evaluate)()
     confirm = many if full is evaluate else _remembered(_as_batch(full))
     finals = _evaluated(names, fits, confirm, base_failing, surface, partial, out)
-    close = _close_call(out) if surface is not None else []
-    if close:                                  # the two best fitted again by the bracket
-        replaced = [dict(effect=c.effect, params=c.params, score=c.score, bic=c.bic)
-                    for c in out if c.effect in close]
+    refitted: list[str] = []
+    replaced: list[dict] = []
+    # the two best fitted again by the bracket, until both are (a refit can move a third up)
+    while surface is not None and (close := [n for n in _close_call(out) if n not in refitted]):
+        replaced += [dict(effect=c.effect, params=c.params, score=c.score, bic=c.bic)
+                     for c in out if c.effect in close]
+        refitted += close
+        partial["close_call"] = dict(dbic=CLOSE_DBIC, refitted=list(refitted),
+                                     surface_fits=list(replaced))
         if progress:
-            progress(f"close call: {close[0]} and {close[1]} within {CLOSE_DBIC:g} BIC, both "
-                     "fitted again by the bracket search")
-        out = [c for c in out if c.effect not in close]
-        partial["candidates"] = [c.to_json_dict() for c in out]
+            progress(f"close call within {CLOSE_DBIC:g} BIC: {' and '.join(close)} fitted "
+                     "again by the bracket search")
+        out[:] = [c for c in out if c.effect not in close]
         refits = fit_effects(close, many, progress=progress, searching=partial["searching"])
         finals.update(_evaluated(close, refits, confirm, base_failing, None, partial, out))
     out.sort(key=lambda c: c.bic)
@@ -382,8 +386,10 @@ def diagnose(evaluate: Callable, candidates: list[str],
     if screening is not None:
         result["screening"] = screening
         result["verdict"]["text"] += screening_sentence(screening)
-    if close:
-        result["close_call"] = dict(dbic=CLOSE_DBIC, refitted=close, surface_fits=replaced)
+    if refitted:
+        result["close_call"] = partial["close_call"]
+        result["verdict"]["text"] += (f" A close call: {' and '.join(refitted)} fitted by the "
+                                      "bracket search.")
     _add_limits(result, limits, confirm, base, candidates, band[1], out, finals, progress)
     _add_next_measurement(result, evaluate, out, new_cases)
     return result
@@ -409,7 +415,9 @@ def _evaluated(names: list[str], fits: dict, confirm: Callable, base_failing: se
                              breaks=sorted(failing - base_failing), path=path,
                              at_bound=bounds_reached(name, params),
                              surface=_surface_record(surface, name)))
-        partial.setdefault("candidates", []).append(out[-1].to_json_dict())
+        # a refit replaces its surface fit here only now: an interrupt before keeps that one
+        partial["candidates"] = [c for c in partial.get("candidates", [])
+                                 if c["effect"] != name] + [out[-1].to_json_dict()]
         partial["searching"].pop(name, None)
     return dict(zip(names, finals))
 
@@ -420,8 +428,9 @@ def _close_call(fitted: list[Candidate]) -> list[str]:
     bracket search on all the seeds. The surface search's own candidates differ in how many
     evaluations each had and on which seeds its grid ran, and the best of more noisy
     evaluations is the luckier one: on the confusion benchmark its wall-friction fit at the
-    bound scored 0.615 where the bracket's scored 0.701, and the verdict turned from
-    cohesion to "unexplained"."""
+    bound scored 0.615 where the bracket's scored 0.701, and the verdict turned from cohesion
+    to "unexplained". diagnose asks again after a refit, which can move a third candidate up
+    (a chain past the two is rare and not in diagnose_study's planned count)."""
     ranked = sorted(fitted, key=lambda c: c.bic)
     if len(ranked) < 2 or ranked[1].bic - ranked[0].bic >= CLOSE_DBIC:
         return []

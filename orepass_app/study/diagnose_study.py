@@ -42,7 +42,7 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     run on the cases at other openings when the next measurement is ranked (new_cases.py);
     `search`: how each candidate is fitted (diagnose.SEARCHES, diagnose's module doc)."""
     study, meas = load_study_and_measurements(study_ref, measurements)
-    names = default_candidates() if candidates is None else candidates
+    names = list(dict.fromkeys(default_candidates() if candidates is None else candidates))
     if limits not in LIMITS:
         raise InputError("", "--limits", f"{limits!r} is not one of {', '.join(LIMITS)}")
     if search not in SEARCHES:
