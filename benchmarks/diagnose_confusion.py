@@ -113,10 +113,13 @@ def report(entries: list[dict]) -> str:
     for h, err in rec:
         lines.append(f"recovery error {h}: {100 * err:+.0f}%")
     for e in entries:
+        search = e.get("search", "bracket")
+        if e["diagnosed"] in (e.get("close_call") or {}).get("refitted", []):
+            search = "bracket"                  # a close call: the fit is the bracket's
         for k, s in e.get("uncertainty", {}).items():
             if s is not None and e["params"].get(k):
                 lines.append(f"{e['hidden']}: {k} = {e['params'][k]:.4g} +- {s:.2g} "
-                             f"({e.get('search', 'bracket')} search)")
+                             f"({search} search)")
     amb = [e for e in entries if e.get("indistinguishable")]
     for e in amb:
         lines.append(f"{e['hidden']}: {e['diagnosed']} indistinguishable from "
