@@ -365,15 +365,14 @@ def diagnose(evaluate: Callable, candidates: list[str],
     full = getattr(evaluate, "full_path", lambda: evaluate)()
     confirm = many if full is evaluate else _remembered(_as_batch(full))
     finals = _evaluated(names, fits, confirm, base_failing, surface, partial, out)
-    refitted: list[str] = []
-    replaced: list[dict] = []
+    record = dict(dbic=CLOSE_DBIC, refitted=[], surface_fits=[])
+    refitted = record["refitted"]
     # the two best fitted again by the bracket, until both are (a refit can move a third up)
     while surface is not None and (close := [n for n in _close_call(out) if n not in refitted]):
-        replaced += [dict(effect=c.effect, params=c.params, score=c.score, bic=c.bic)
-                     for c in out if c.effect in close]
+        record["surface_fits"] += [dict(effect=c.effect, params=c.params, score=c.score,
+                                        bic=c.bic) for c in out if c.effect in close]
         refitted += close
-        partial["close_call"] = dict(dbic=CLOSE_DBIC, refitted=list(refitted),
-                                     surface_fits=list(replaced))
+        partial["close_call"] = record
         if progress:
             progress(f"close call within {CLOSE_DBIC:g} BIC: {' and '.join(close)} fitted "
                      "again by the bracket search")
@@ -387,7 +386,7 @@ def diagnose(evaluate: Callable, candidates: list[str],
         result["screening"] = screening
         result["verdict"]["text"] += screening_sentence(screening)
     if refitted:
-        result["close_call"] = partial["close_call"]
+        result["close_call"] = record
         result["verdict"]["text"] += (f" A close call: {' and '.join(refitted)} fitted by the "
                                       "bracket search.")
     _add_limits(result, limits, confirm, base, candidates, band[1], out, finals, progress)
