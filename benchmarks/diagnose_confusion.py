@@ -14,8 +14,8 @@ finish, so an interrupted sweep resumes where it stopped (entries already there 
     python benchmarks/diagnose_confusion.py --reuse-settle ...      # diagnose --reuse-settle
     python benchmarks/diagnose_confusion.py --search bracket --results results/b.json
 
-The defaults are diagnose's (the surface search, no screening). With `--screen` each entry
-also records the screening: which candidates it kept, and the hidden effect's place and BIC
+The defaults are diagnose's (the surface search with its screening; `--no-screen` without).
+Each entry records whether it screened; when it did, also the screening: which candidates it kept, and the hidden effect's place and BIC
 distance there (the check that screening never drops the true effect; the report counts the
 drops).
 
@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from orepass_app.runs.cache import RunCache  # noqa: E402
-from orepass_app.study.diagnose import SEARCHES, diagnose  # noqa: E402
+from orepass_app.study.diagnose import SEARCHES, diagnose, screens_by_default  # noqa: E402
 from orepass_app.effects import EffectSpec, default_candidates  # noqa: E402
 from orepass_app.runs.ensemble import run_study  # noqa: E402
 from orepass_app.runs.settings import RunSettings  # noqa: E402
@@ -51,10 +51,13 @@ from orepass_app.study.synth import TRUTH_FIRST_SEED, synthesize  # noqa: E402
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from _common import machine_info, screening_record, write_json  # noqa: E402
 
-# the default results of each search (a file holds one search's entries)
-RESULTS = {"bracket": ROOT / "benchmarks" / "results" / "diagnose_confusion.json",
-           "surface": ROOT / "benchmarks" / "results" /
-           "diagnose_confusion_surface_closecall.json"}
+# the default results of each search and screening (a file holds one such setting's entries;
+# an entry without "screen" was made without screening)
+RESULTS = {("bracket", False): ROOT / "benchmarks" / "results" / "diagnose_confusion.json",
+           ("surface", False): ROOT / "benchmarks" / "results" /
+           "diagnose_confusion_surface_closecall.json",
+           ("surface", True): ROOT / "benchmarks" / "results" /
+           "diagnose_confusion_surface_screen30.json"}
 DEFAULT_HIDDEN = ["none", "plate_friction:mu_p=0.01", "wall_friction:scale=0.6",
                   "rolling_resistance:mu_r=0.2", "cohesion:gamma=0.15", "air_drag:c_d=1.0"]
 
@@ -79,7 +82,7 @@ def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
     v = result["verdict"]
     named = next((c for c in result["candidates"] if c["effect"] == v["effect"]), None)
     entry = dict(hidden=hidden, replicate=replicate, status=v["status"], diagnosed=v["effect"],
-                 params=v["params"], search=search,
+                 params=v["params"], search=search, screen=screen,
                  uncertainty=named["uncertainty"] if named else {},
                  indistinguishable=v.get("indistinguishable", []),
                  text=v["text"], baseline_score=result["baseline"]["score"],
@@ -145,9 +148,10 @@ def main() -> int:
     ap.add_argument("--noise", type=float, default=0.02)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--report", action="store_true")
-    ap.add_argument("--screen", action=argparse.BooleanOptionalAction, default=False,
+    ap.add_argument("--screen", action=argparse.BooleanOptionalAction, default=None,
                     help="screen the candidates before the full fits (diagnose --screen; "
-                         "off by default, as there)")
+                         "by default as there: on with the surface search, off with the "
+                         "bracket)")
     ap.add_argument("--reuse-settle", action="store_true",
                     help="steer the search by runs released from the baseline's settle "
                          "(diagnose --reuse-settle)")
@@ -158,15 +162,23 @@ def main() -> int:
                     help="the JSON to resume and write (default: the search's own in "
                          "benchmarks/results)")
     args = ap.parse_args()
-    out = args.results or RESULTS[args.search]
+    if args.screen is None:
+        args.screen = screens_by_default(args.search)
+    out = args.results or RESULTS.get((args.search, args.screen))
+    if out is None:
+        ap.error(f"no default results file for the {args.search} search with screening "
+                 f"{'on' if args.screen else 'off'}: give --results")
     entries = json.loads(out.read_text())["entries"] if out.exists() else []
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {(e["hidden"], e["replicate"]) for e in entries}
-        other = {e.get("search", "bracket") for e in entries} - {args.search}
+        other = {(e.get("search", "bracket"), e.get("screen", False)) for e in entries} - \
+            {(args.search, args.screen)}
         if other:
-            ap.error(f"{out} holds entries of the {', '.join(sorted(other))} search; give "
-                     "--results another file for this one")
+            made = ", ".join(f"the {s} search with screening {'on' if c else 'off'}"
+                             for s, c in sorted(other))
+            ap.error(f"{out} holds entries of {made}; give --results another file for "
+                     "this one")
         for rep in range(args.replicates):
             for hidden in args.hidden:
                 if (hidden, rep) in done:

@@ -170,17 +170,17 @@ class Diagnosis(_Answer):
 def diagnose(study: str | Path | Study, measurements=None, candidates: list[str] | None = None,
              *, seeds: int | None = None, out_dir: str | Path | None = None,
              watch: Watcher | None = None, settings: RunSettings | None = None,
-             limits: str = "auto", screen: bool = False, reuse_settle: bool = False,
+             limits: str = "auto", screen: bool | None = None, reuse_settle: bool = False,
              new_cases: bool = False, search: str = "surface", **runner) -> Diagnosis:
     """Which effect is missing: each candidate (default: every physics and value effect)
     fitted within its bounds, ranked by BIC, and a verdict. `limits`: "auto" scans every
     candidate after a nothing_missing verdict for the largest value the data could miss,
     "all" also the others beside an explanation, "none" never. `screen`: with more than two
     candidates, a first look on half the seeds, then the full fit of the front-runners only.
-    Off by default: with the surface search it judges each candidate by the minimum its grid's
-    response surface predicts, which kept the hidden effect in 29 of 29 diagnoses of the
-    detection benchmark but dropped a hidden cohesion that the full fits put 4.2 BIC behind the
-    best; with the bracket search by the best grid point, which dropped it in 2 of 17.
+    None (the default): on with the surface search, which judges each candidate by the minimum
+    its grid's response surface predicts and fits in full every one within 30 BIC of the best
+    (the hidden effect came at most 18.7 behind in 32 diagnoses), off with the bracket search,
+    whose screening by the best grid point dropped the true effect in 2 of 17.
     `reuse_settle`: models whose added effects leave a settled bed as it is (air drag) are
     released from the baseline's settled state instead of settling their own; each fitted
     candidate is evaluated again by the full path for the verdict. `new_cases`: where the

@@ -46,7 +46,7 @@ OPTION_WORDS = {"--flow-time": ["seconds", "> 0"], "--seed": ["integer", ">= 0"]
                 "--vtk": ["flag", "ParaView"], "--format": ["table", "json", "csv", "parquet"],
                 "--fail-on-disagreement": ["flag", "code 3"], "--csv": ["path", "CSV"],
                 "--limits": ["auto", "all", "none"],
-                "--screen": ["flag", "half the seeds", "Off by default", "4.2 BIC"],
+                "--screen": ["flag", "half the seeds", "On by default", "30 BIC", "2 of 17"],
                 "--reuse-settle": ["flag", "settled", "full path"],
                 "--new-cases": ["flag", "opening", "new runs"],
                 "--search": ["bracket", "surface", "half the seeds", "README"]}

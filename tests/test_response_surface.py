@@ -27,6 +27,7 @@ VALUES = 12
 FULL_SEEDS = 4
 GRID_SEEDS = 2
 COHESION_TWIN = 0.15   # the gamma at which the stand-in cohesion makes the data
+ROLLING_TWIN = 0.3     # the mu_r at which the stand-in rolling resistance comes nearest
 SPREAD = 0.03          # seed-to-seed sd of each value, relative (a quick pass's probes: 2-5%)
 NOISE = 0.02           # the measurements' relative sigma, as synth --noise 0.02
 
@@ -221,11 +222,13 @@ class _Smooth:
     """An evaluator on the values above: plate friction reproduces them at TRUE_MU; wall
     friction only scales the baseline's values (it cannot make the fall's shape); air drag
     (in the screening's test) makes every value faster; cohesion is plate friction's twin
-    (the same response at gamma = COHESION_TWIN). Its
+    (the same response at gamma = COHESION_TWIN); rolling resistance is a twin off by
+    `rolling_off` (every value that much faster at mu_r = ROLLING_TWIN). Its
     `screening()` view runs GRID_SEEDS; every batch is logged with its seeds."""
 
-    def __init__(self, seeds: int = FULL_SEEDS, log: list | None = None):
-        self.seeds = seeds
+    def __init__(self, seeds: int = FULL_SEEDS, log: list | None = None,
+                 rolling_off: float = 0.0):
+        self.seeds, self.rolling_off = seeds, rolling_off
         self.batches: list[tuple[int, list]] = [] if log is None else log
         self.measured = [_response(TRUE_MU, i) for i in range(VALUES)]
 
@@ -233,7 +236,7 @@ class _Smooth:
         return self.many([(effects, None)])[0]
 
     def screening(self, reused: bool = True):
-        return _Smooth(GRID_SEEDS, self.batches)
+        return _Smooth(GRID_SEEDS, self.batches, self.rolling_off)
 
     def many(self, models):
         self.batches.append((self.seeds, [tuple(e) for e, _ in models]))
@@ -249,6 +252,9 @@ class _Smooth:
                 elif e.name == "cohesion":          # plate friction's twin: a close call
                     means = [_response(v["gamma"] * TRUE_MU / COHESION_TWIN, i)
                              for i in range(VALUES)]
+                elif e.name == "rolling_resistance":     # a twin off by rolling_off
+                    means = [_response(v["mu_r"] * TRUE_MU / ROLLING_TWIN, i)
+                             * (1 + self.rolling_off * (-1) ** i) for i in range(VALUES)]
                 else:
                     means = [m * (0.9 + 0.1 * v["scale"]) for m in means]
             samples = [[m * (1 + SPREAD * (-1) ** j) for j in range(self.seeds)]
@@ -298,7 +304,8 @@ def test_a_close_call_between_the_two_best_is_fitted_again_by_the_bracket():
 
     names = ["plate_friction", "cohesion", "wall_friction"]
     partial: dict = {}
-    res = diagnose(_Smooth(), names, limits="none", search="surface", partial=partial)
+    res = diagnose(_Smooth(), names, limits="none", search="surface",
+                   partial=partial, screen=False)
     rec = res["close_call"]
     assert sorted(c["effect"] for c in res["candidates"]) == sorted(names)     # none twice
     assert sorted(c["effect"] for c in partial["candidates"]) == sorted(names)
@@ -341,9 +348,37 @@ def test_a_screening_by_the_surface_uses_its_grids_and_fits_only_the_front_runne
     assert first["effect"] == "plate_friction"
     assert first["params"]["mu_p"] == pytest.approx(TRUE_MU, rel=0.1)   # the surface's minimum
     assert "response surface" in res["verdict"]["text"]
-    plain = diagnose(_Smooth(), names, limits="none", search="surface")
+    plain = diagnose(_Smooth(), names, limits="none", search="surface", screen=False)
     assert (res["verdict"]["effect"], res["verdict"]["params"]) == \
         (plain["verdict"]["effect"], plain["verdict"]["params"])
+
+
+def test_the_surface_screening_is_on_by_default_and_keeps_what_lies_within_its_margin():
+    """By default the surface search screens (the bracket search does not), with the margin
+    of SURFACE_SCREEN_DBIC: a third candidate predicted about 20 BIC behind (where the old
+    margin of 10 dropped a hidden cohesion the full fits put 4.2 behind) is still fitted on
+    all the seeds; one about 40 behind gets no point there, and the verdict says so."""
+    from orepass_app.study.diagnose import SCREEN_DBIC, SURFACE_SCREEN_DBIC, diagnose
+
+    names = ["plate_friction", "cohesion", "wall_friction", "rolling_resistance"]
+    seen = {}
+    for off in (0.04, 0.06):
+        ev = _Smooth(rolling_off=off)
+        res = diagnose(ev, names, limits="none", search="surface")
+        rec = res["screening"]
+        assert rec["by"] == "surface" and rec["dbic"] == SURFACE_SCREEN_DBIC
+        by = {c["effect"]: c for c in rec["candidates"]}
+        full = {m[0].name for s, b in ev.batches[1:] if s == FULL_SEEDS for m in b if m}
+        seen[off] = by["rolling_resistance"]["dbic"], by["rolling_resistance"]["kept"], full
+        assert not by["wall_friction"]["kept"] and "wall_friction" not in full
+        assert res["verdict"]["effect"] in ("plate_friction", "cohesion")
+    near, kept_near, full_near = seen[0.04]
+    far, kept_far, full_far = seen[0.06]
+    assert SCREEN_DBIC < near < SURFACE_SCREEN_DBIC < far, seen
+    assert kept_near and "rolling_resistance" in full_near
+    assert not kept_far and "rolling_resistance" not in full_far
+    assert "rolling_resistance (+" in res["verdict"]["text"]
+    assert "screening" not in diagnose(_Smooth(), names, limits="none", search="bracket")
 
 
 def test_an_interrupt_during_the_close_call_keeps_every_fit_made():
@@ -361,7 +396,8 @@ def test_an_interrupt_during_the_close_call_keeps_every_fit_made():
     names = ["plate_friction", "cohesion", "wall_friction"]
     partial: dict = {}
     with pytest.raises(KeyboardInterrupt):
-        diagnose(_StopAtTheRefit(), names, limits="none", search="surface", partial=partial)
+        diagnose(_StopAtTheRefit(), names, limits="none", search="surface", partial=partial,
+                 screen=False)
     assert sorted(c["effect"] for c in partial["candidates"]) == sorted(names)
     assert all(c["surface"] is not None for c in partial["candidates"])
     assert sorted(partial["close_call"]["refitted"]) == ["cohesion", "plate_friction"]

@@ -30,18 +30,23 @@ something outside the library is missing). A candidate that is a value rather th
 "nothing is missing, a value is off"; one that is a solver artefact (local_damping, offered
 only when asked for) as "matched only numerically".
 
-Screening (`screen`, more than SCREEN_KEEP candidates; off by default): first a look at every
-candidate's coarse grid on half the seeds (Evaluator.screening; at least 2 seeds per case), then
-the full search only for the front-runners: the SCREEN_KEEP best by the screening's BIC and
-every candidate within SCREEN_DBIC of the best. The surface search judges each candidate by the
-minimum its grid's response surface predicts for the full seeds, on the grids it runs anyway: on
-the detection benchmark (benchmarks/diagnose_power.py --part surface_grids, 29 fitted diagnoses)
-the hidden effect came first in 27, second in 2, at most 4.5 BIC behind, so it was kept in all
-29; but on the confusion benchmark (hidden cohesion, 2% noise, 3 seeds) it put cohesion 18.7 BIC
-behind the best and dropped it, where the full fits put it 4.2 behind: the surface's minimum
-from half the seeds is off by more than SCREEN_DBIC. The bracket search's screening judges by
-the best grid point: it dropped the hidden effect in 2 of 17 (3rd, up to 32 BIC behind: the grid
-points straddle the value). The screened runs are the first seeds of the full ones; the dropped
+Screening (`screen`, more than SCREEN_KEEP candidates; on by default with the surface search,
+off with the bracket): first a look at every candidate's coarse grid on half the seeds
+(Evaluator.screening; at least 2 seeds per case), then the full search only for the
+front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate within the
+search's margin of the best. The surface search judges each candidate by the minimum its
+grid's response surface predicts for the full seeds, on the grids it runs anyway, so its
+screening costs no run and saves each dropped candidate's two points on all the seeds; its
+margin is SURFACE_SCREEN_DBIC (30). Why 30: over 32 diagnoses that fitted a hidden effect (29 of
+the detection benchmark, benchmarks/diagnose_power.py --part surface_grids, 3 of the confusion
+benchmark) the hidden effect's predicted place was at most 18.7 BIC behind the best (a hidden
+cohesion at 2% noise, which the full fits put 4.2 behind: the surface's minimum from half the
+seeds missed by 14.5); at the old margin of 10 that cohesion was dropped. At 30 the worst case
+keeps 11 BIC to spare, and on the detection entries it still drops 3.8 of 6 candidates on
+average (benchmarks/diagnose_power.py --report). The bracket
+search's screening judges by the best grid point, which dropped the hidden effect in 2 of 17
+(3rd, up to 32 BIC behind: the grid points straddle the value); its margin stays SCREEN_DBIC
+and it is asked for only. The screened runs are the first seeds of the full ones; the dropped
 candidates and their screening BIC are in the result ("screening") and the verdict's text.
 """
 
@@ -66,6 +71,7 @@ BOUND_TOLERANCE = 0.02   # a fit within 2% of the range from a bound sits at the
 GOLDEN = (math.sqrt(5) - 1) / 2
 SCREEN_KEEP = 2          # front-runners always fitted in full after screening
 SCREEN_DBIC = 10.0       # ... and every candidate this close to the screening's best
+SURFACE_SCREEN_DBIC = 30.0   # ... that close by the surface's prediction (module doc)
 CLOSE_DBIC = 10.0        # surface search: two best this close are fitted again by the bracket
 SEARCHES = ("surface", "bracket")   # the default first (module doc)
 
@@ -321,7 +327,7 @@ LIMITS = ("auto", "all", "none")   # auto: after nothing_missing; all: after exp
 def diagnose(evaluate: Callable, candidates: list[str],
              progress: Callable[[str], None] | None = None,
              partial: dict | None = None, limits: str = "auto",
-             screen: bool = False, new_cases: bool = False,
+             screen: bool | None = None, new_cases: bool = False,
              search: str = SEARCHES[0]) -> dict:
     """The baseline, every candidate fitted and ranked, and the verdict (JSON-ready).
 
@@ -330,13 +336,15 @@ def diagnose(evaluate: Callable, candidates: list[str],
     can still show what it has. An `evaluate` with a `many` method (the Evaluator) gets each
     round of every candidate's search as one batch. `limits` (LIMITS): when to scan the
     candidates for the largest value these data could miss (limits.py). `screen`: a first
-    look at every candidate before the full search of the front-runners (module doc; off by
-    default: it can drop a candidate that the full fits put close to the best).
+    look at every candidate before the full search of the front-runners (module doc; None:
+    on with the surface search, whose screening runs nothing of its own, off with the
+    bracket, whose screening by the best grid point can drop the true effect).
     `new_cases`: where the next measurement is ranked, also run the two best on the study's
     cases at other openings (new_cases.py). `search` (SEARCHES): how each candidate is fitted
     (module doc)."""
     if search not in SEARCHES:
         raise ValueError(f"search {search!r} is not one of {', '.join(SEARCHES)}")
+    screen = screens_by_default(search) if screen is None else screen
     partial = {} if partial is None else partial
     candidates = list(dict.fromkeys(candidates))        # a name given twice is one candidate
     base = evaluate(())
@@ -392,6 +400,16 @@ def diagnose(evaluate: Callable, candidates: list[str],
     _add_limits(result, limits, confirm, base, candidates, band[1], out, finals, progress)
     _add_next_measurement(result, evaluate, out, new_cases)
     return result
+
+
+def screens_by_default(search: str) -> bool:
+    """Whether a diagnosis with `search` screens unless told otherwise (module doc)."""
+    return search == "surface"
+
+
+def screen_margin(by_surface: bool) -> float:
+    """The BIC margin within which a screened candidate is fitted in full (module doc)."""
+    return SURFACE_SCREEN_DBIC if by_surface else SCREEN_DBIC
 
 
 def _evaluated(names: list[str], fits: dict, confirm: Callable, base_failing: set,
@@ -567,8 +585,9 @@ def screen_candidates(names: list[str], evaluate, many: Callable,
         surface_grid_best(models, owner, cmps, surface.baseline, surface.full_seeds)
     order = sorted(names, key=lambda n: best[n][0])
     top = best[order[0]][0]
-    kept = [n for i, n in enumerate(order) if i < SCREEN_KEEP or best[n][0] - top < SCREEN_DBIC]
-    record = dict(seeds=seeds, keep=SCREEN_KEEP, dbic=SCREEN_DBIC,
+    margin = screen_margin(surface is not None)
+    kept = [n for i, n in enumerate(order) if i < SCREEN_KEEP or best[n][0] - top < margin]
+    record = dict(seeds=seeds, keep=SCREEN_KEEP, dbic=margin,
                   by="grid" if surface is None else "surface",
                   candidates=[dict(effect=n, params=best[n][1], score=best[n][2],
                                    bic=best[n][0], dbic=best[n][0] - top, kept=n in kept)

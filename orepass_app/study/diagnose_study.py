@@ -20,7 +20,7 @@ from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
 from ..tables import diagnosis_rows, limit_rows, next_measurement_rows, write_tables
 from .diagnose import (GRID_POINTS, LIMITS, SCREEN_KEEP, SEARCHES, diagnose,
-                       planned_evaluations)
+                       planned_evaluations, screens_by_default)
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
 from .new_cases import planned_runs as new_cases_runs
@@ -31,12 +31,12 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                    candidates: list[str] | None, settings: RunSettings, *,
                    seeds: int | None = None, out_dir: Path | None = None,
                    watch: Watcher = Watcher(), limits: str = "auto",
-                   screen: bool = False, reuse_settle: bool = False,
+                   screen: bool | None = None, reuse_settle: bool = False,
                    new_cases: bool = False, search: str = SEARCHES[0]) -> dict:
     """`candidates` None: every physics and value effect (effects.default_candidates).
     `limits`: when to scan for what the data could miss (diagnose.LIMITS); `screen`: a
-    first look at every candidate before the full fit of the front-runners (off by default:
-    diagnose's module doc); `reuse_settle`:
+    first look at every candidate before the full fit of the front-runners (None: on with
+    the surface search, off with the bracket; diagnose's module doc); `reuse_settle`:
     the search releases every model from the baseline's settled state (engine/settled.py),
     each fitted candidate is then evaluated by the full path; `new_cases`: the two best also
     run on the cases at other openings when the next measurement is ranked (new_cases.py);
@@ -59,6 +59,7 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     for notice in [*meas.notices, one_seed_notice(study, seeds)]:
         if notice:
             watch.notice(notice)
+    screen = screens_by_default(search) if screen is None else screen
     evaluate = Evaluator(study, meas, settings, seeds=seeds, reuse_settle=reuse_settle)
     planned = 1 + sum(planned_evaluations(n, search) for n in names)   # baseline, searches
     per_model = evaluate.runs_per_model()
@@ -73,10 +74,12 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
             planned_runs += per_model * close
     else:
         planned_runs = per_model * planned
-    if screen and len(names) > SCREEN_KEEP and search != "surface":   # its own grids
-        screened = evaluate.screening()      # (the surface search screens on the grids it runs)
+    if screen and len(names) > SCREEN_KEEP:     # a line per grid point it looks at
         planned += grids
-        planned_runs += grids * (per_model if screened is None else screened.runs_per_model())
+        if search != "surface":     # its own grids (the surface screens on those it runs)
+            screened = evaluate.screening()
+            planned_runs += grids * (per_model if screened is None else
+                                     screened.runs_per_model())
     if limits == "all":                                         # the scans beside the best
         planned += grids
         planned_runs += grids * per_model
