@@ -13,6 +13,10 @@ study and seeds, timed the same way.
     python benchmarks/loop_speed.py --workloads diagnose_quick --before d6b19e0
     python benchmarks/loop_speed.py --report                         # print the table only
     python benchmarks/loop_speed.py --before 85f1379 --candidates default --after-args=--reuse-settle
+    python benchmarks/loop_speed.py --workloads diagnose_lopes2019 --seeds 4 --candidates default --codes after
+
+`--codes after` measures one side only (a workload too long to run twice in a session); the
+table then shows "-" for the other, and no ratio.
 
 Results go to benchmarks/results/loop_speed.json, one entry per (workload, code) as each one
 finishes: an interrupted benchmark started again skips what it has.
@@ -96,6 +100,8 @@ def main() -> None:
     ap.add_argument("--after-args", default="",
                     help="options added to the measured code's diagnose and calibrate (e.g. "
                          "'--reuse-settle', which the code before may not have)")
+    ap.add_argument("--codes", default="before,after",
+                    help="which sides to run: before,after (default), or one of them")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--report", action="store_true")
     a = ap.parse_args()
@@ -110,6 +116,9 @@ def run(a, data: dict) -> None:
     unknown = [w for w in names if w not in WORKLOADS]
     if unknown:
         sys.exit(f"--workloads: unknown {', '.join(unknown)}; allowed: {', '.join(WORKLOADS)}")
+    codes = [c for c in a.codes.split(",") if c]
+    if not codes or set(codes) - {"before", "after"}:
+        sys.exit(f"--codes: {a.codes!r}; allowed: before, after, or before,after")
     after = subprocess.run(["git", "rev-parse", "--short", a.after], cwd=ROOT, check=True,
                            capture_output=True, text=True).stdout.strip()
     config = dict(seeds=a.seeds, candidates=a.candidates, before=a.before, after=after)
@@ -118,13 +127,16 @@ def run(a, data: dict) -> None:
     done = {(e["workload"], e["code"]) for e in data["entries"] if e["config"] == config}
     with tempfile.TemporaryDirectory(prefix="loop-speed-") as tmp:
         tmp = Path(tmp)
-        trees = {"after": _worktree(after, tmp / "after"),
-                 "before": _worktree(a.before, tmp / "before")}
+        trees = {code: _worktree(after if code == "after" else a.before, tmp / code)
+                 for code in ("after", "before") if code in codes}
         try:
             for name in names:
                 study, hidden, template = WORKLOADS[name]
-                meas = _measurements(trees["after"], study, hidden, tmp) if hidden else None
+                meas = (_measurements(trees["after" if "after" in trees else "before"], study,
+                                      hidden, tmp) if hidden else None)
                 for code in ("before", "after"):
+                    if code not in codes:
+                        continue
                     if (name, code) in done:
                         continue
                     out = tmp / f"{name}-{code}"

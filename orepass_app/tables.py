@@ -39,8 +39,9 @@ def comparison_rows(cmp) -> list[dict]:
 def diagnosis_rows(result: dict) -> list[dict]:
     """diagnose: one row per candidate and fitted parameter, best evidence first; the
     baseline first, as the row every dBIC is measured from. The candidates a screening
-    dropped come last (`screened_out`): their value is the best point of their coarse grid,
-    their score and BIC the screening's (on its seeds), their dBIC from the screening's best."""
+    dropped come last (`screened_out`): their value, score and BIC the screening's (the
+    minimum their grid's response surface predicts, or with the bracket search the best point
+    of their coarse grid), their dBIC from the screening's best."""
     base = result["baseline"]
     best = result["candidates"][0]["bic"] if result["candidates"] else base["bic"]
     rows = [dict(effect="(baseline)", kind="", parameter="", value=None, uncertainty=None,

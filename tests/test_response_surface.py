@@ -381,6 +381,61 @@ def test_the_surface_screening_is_on_by_default_and_keeps_what_lies_within_its_m
     assert "screening" not in diagnose(_Smooth(), names, limits="none", search="bracket")
 
 
+def test_a_candidate_screened_out_by_a_misleading_surface_is_fitted_after_all():
+    """Two decoys look perfect on the half-seed grids and fail on all the seeds, and the
+    hidden plate friction looks worse there than it is (40 BIC behind, third): the
+    screening drops it, the decoys' fits show their predictions were far too good, so the
+    best BIC fitted is far above what was predicted, and plate friction comes back, is fitted
+    on all the seeds and named (as in the walkthrough, where the surface put rolling
+    resistance first, 72 BIC too low, and the hidden effect second)."""
+    from orepass_app.study.diagnose import SURFACE_SCREEN_DBIC, diagnose
+
+    class _Misleading(_Smooth):
+        def screening(self, reused: bool = True):
+            return _Misleading(GRID_SEEDS, self.batches, self.rolling_off)
+
+        def many(self, models):
+            out = super().many(models)
+            if self.seeds != GRID_SEEDS:
+                return out
+            for i, (effects, _) in enumerate(models):
+                names = {e.name for e in effects}
+                if names & {"rolling_resistance", "cohesion"}:     # the decoys: perfect
+                    samples = [[m * (1 + SPREAD * (-1) ** j) for j in range(self.seeds)]
+                               for m in self.measured]
+                elif "plate_friction" in names:                   # the truth, looking worse
+                    mu = dict(next(iter(effects)).values)["mu_p"]
+                    samples = [[_response(mu, k) * (1 + 0.06 * (-1) ** k)
+                                * (1 + SPREAD * (-1) ** j) for j in range(self.seeds)]
+                               for k in range(VALUES)]
+                else:
+                    continue
+                out[i] = _comparison(samples, self.measured, self.seeds)
+            return out
+
+        def __init__(self, seeds=FULL_SEEDS, log=None, rolling_off=0.5):
+            super().__init__(seeds, log, rolling_off)     # on all seeds: a poor twin
+
+    names = ["plate_friction", "cohesion", "wall_friction", "rolling_resistance"]
+    ev = _Misleading()
+    lines: list[str] = []
+    res = diagnose(ev, names, limits="none", search="surface", progress=lines.append)
+    rec = res["screening"]
+    by = {c["effect"]: c for c in rec["candidates"]}
+    assert by["plate_friction"]["dbic"] > SURFACE_SCREEN_DBIC, rec      # dropped at first
+    assert by["plate_friction"]["reinstated"] and by["plate_friction"]["kept"]
+    # wall friction too: its prediction (87 behind the decoys') lies below their fits
+    fitted = {c["effect"]: c["bic"] for c in res["candidates"]}
+    assert by["wall_friction"]["bic"] < min(fitted["cohesion"], fitted["rolling_resistance"])
+    assert by["wall_friction"]["reinstated"]
+    assert rec["prediction_errors"]["rolling_resistance"] > SURFACE_SCREEN_DBIC
+    full = [m[0].name for s, b in ev.batches[1:] if s == FULL_SEEDS for m in b if m]
+    assert "plate_friction" in full
+    v = res["verdict"]
+    assert v["status"] == "explained" and v["effect"] == "plate_friction", v["text"]
+    assert "fitted after all" in v["text"] and any("fitted after all" in x for x in lines)
+
+
 def test_an_interrupt_during_the_close_call_keeps_every_fit_made():
     """Ctrl-C while the bracket's grids of a close call run: the surface fits of the two best
     are still in `partial` (replaced only when their refit's evaluation comes back), with the

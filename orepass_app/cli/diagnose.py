@@ -41,7 +41,8 @@ def print_diagnosis(result: dict) -> None:
     for c in screening.get("candidates", []):
         if not c["kept"]:
             at = "all seeds" if screening["seeds"] is None else f"{screening['seeds']} seeds"
-            fitted = ", ".join(f"{k} = {v:.4g} (grid)" for k, v in c["params"].items())
+            how = "predicted" if screening.get("by") == "surface" else "grid"
+            fitted = ", ".join(f"{k} = {v:.4g} ({how})" for k, v in c["params"].items())
             score = "none" if c["score"] is None else f"{c['score']:.2f}"
             table.add_row(f"{c['effect']} (screened out, {at})", fitted, score,
                           f"{c['bic']:.1f}", f"+{c['dbic']:.1f} (screening)", "", "", "")
@@ -90,10 +91,12 @@ def diagnose_cmd(
                                           "fit of the front-runners only (at least two, and "
                                           "every one within 30 BIC of the best by the surface "
                                           "search's prediction, 10 by the bracket's best grid "
-                                          "point). On by default with the surface search (it "
-                                          "runs nothing of its own), off with the bracket (its "
-                                          "screening dropped the true effect in 2 of 17 "
-                                          "detection diagnoses). See the README."),
+                                          "point; one dropped is fitted after all when the "
+                                          "fits show the predictions were off). On by default "
+                                          "with the surface search (it runs nothing of its "
+                                          "own), off with the bracket (its screening dropped "
+                                          "the true effect in 2 of 17 detection diagnoses). "
+                                          "See the README."),
     reuse_settle: bool = typer.Option(False, "--reuse-settle/--settle-each", help="A flag: "
                                       "models whose added effects leave a settled bed as it "
                                       "is (air drag) are released from the baseline's settled "

@@ -43,11 +43,15 @@ benchmark) the hidden effect's predicted place was at most 18.7 BIC behind the b
 cohesion at 2% noise, which the full fits put 4.2 behind: the surface's minimum from half the
 seeds missed by 14.5); at the old margin of 10 that cohesion was dropped. At 30 the worst case
 keeps 11 BIC to spare, and on the detection entries it still drops 3.8 of 6 candidates on
-average (benchmarks/diagnose_power.py --report). The bracket
-search's screening judges by the best grid point, which dropped the hidden effect in 2 of 17
-(3rd, up to 32 BIC behind: the grid points straddle the value); its margin stays SCREEN_DBIC
-and it is asked for only. The screened runs are the first seeds of the full ones; the dropped
-candidates and their screening BIC are in the result ("screening") and the verdict's text.
+average (benchmarks/diagnose_power.py --report). A safety net on top (`reinstated`): when
+the kept candidates' fits show the predictions were off (a fit far worse than its prediction
+flattered the front-runners), a dropped candidate whose prediction, moved by the most
+pessimistic of those errors, lies within SCREEN_DBIC of the best BIC fitted is fitted after
+all. The bracket search's screening judges by the best grid point, which dropped the hidden
+effect in 2 of 17 (3rd, up to 32 BIC behind: the grid points straddle the value); its margin
+stays SCREEN_DBIC and it is asked for only. The screened runs are the first seeds of the full
+ones; the dropped candidates and their screening BIC are in the result ("screening") and the
+verdict's text.
 """
 
 from __future__ import annotations
@@ -373,6 +377,15 @@ def diagnose(evaluate: Callable, candidates: list[str],
     full = getattr(evaluate, "full_path", lambda: evaluate)()
     confirm = many if full is evaluate else _remembered(_as_batch(full))
     finals = _evaluated(names, fits, confirm, base_failing, surface, partial, out)
+    # a screened-out candidate the fits' own prediction errors bring back near the best
+    while screening is not None and (back := reinstated(screening, out)):
+        if progress:
+            progress(f"screening: {' and '.join(back)} fitted after all (within "
+                     f"{SCREEN_DBIC:g} BIC of the best fit, given the predictions' errors)")
+        more = fit_effects(back, ask, progress=progress, surface=surface,
+                           searching=partial["searching"])
+        finals.update(_evaluated(back, more, confirm, base_failing, surface, partial, out))
+        partial["screening"] = screening
     record = dict(dbic=CLOSE_DBIC, refitted=[], surface_fits=[])
     refitted = record["refitted"]
     # the two best fitted again by the bracket, until both are (a refit can move a third up)
@@ -595,16 +608,46 @@ def screen_candidates(names: list[str], evaluate, many: Callable,
     return [n for n in names if n in kept], record
 
 
+def reinstated(record: dict, fitted: list[Candidate]) -> list[str]:
+    """The screened-out candidates to fit after all, marked so in `record` (a surface
+    screening's only). The fits of the kept ones show how far the predictions were off: each
+    one's BIC against the BIC its grid's surface predicted. A dropped candidate comes back
+    when its prediction, moved by the most pessimistic of those errors, lies within
+    SCREEN_DBIC of the best BIC fitted, not of the best predicted: in the walkthrough the
+    surface put rolling resistance first and the hidden plate friction 10.7 behind, and the
+    full fits put plate friction 95 ahead (rolling resistance's prediction was 72 too low).
+    A screening that erred alike for every candidate brings none back."""
+    if record.get("by") != "surface":
+        return []
+    predicted = {c["effect"]: c["bic"] for c in record["candidates"]}
+    errors = [c.bic - predicted[c.effect] for c in fitted if c.effect in predicted]
+    if not errors:
+        return []
+    slack = min(0.0, *errors)
+    best = min(c.bic for c in fitted)
+    back = [c for c in record["candidates"]
+            if not c["kept"] and c["bic"] + slack < best + SCREEN_DBIC]
+    for c in back:
+        c["kept"] = c["reinstated"] = True
+    record["prediction_errors"] = {c.effect: c.bic - predicted[c.effect] for c in fitted
+                                   if c.effect in predicted}
+    return [c["effect"] for c in back]
+
+
 def screening_sentence(record: dict) -> str:
     """What the verdict says of the candidates the screening dropped ("" if none)."""
     dropped = [c for c in record["candidates"] if not c["kept"]]
-    if not dropped:
-        return ""
+    back = [c["effect"] for c in record["candidates"] if c.get("reinstated")]
     seeds = "all the seeds" if record["seeds"] is None else f"{record['seeds']} seeds"
     grid = "coarse grid's response surface" if record.get("by") == "surface" else "coarse grid"
-    return (f" Screened out on their {grid} at {seeds} (BIC at least "
-            f"{record['dbic']:g} behind the best there): "
-            + ", ".join(f"{c['effect']} (+{c['dbic']:.1f})" for c in dropped) + ".")
+    text = "" if not dropped else (
+        f" Screened out on their {grid} at {seeds} (BIC at least "
+        f"{record['dbic']:g} behind the best there): "
+        + ", ".join(f"{c['effect']} (+{c['dbic']:.1f})" for c in dropped) + ".")
+    if back:
+        text += (f" Screened out at first but fitted after all, the predictions' errors "
+                 f"bringing them near the best fit: {', '.join(back)}.")
+    return text
 
 
 def _add_next_measurement(result: dict, evaluate, ranked: list[Candidate],
