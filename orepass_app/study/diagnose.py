@@ -43,8 +43,8 @@ benchmark, the README's walkthrough, 10.7 behind) the hidden effect's predicted 
 most 18.7 BIC behind the best (a hidden cohesion at 2% noise, which the full fits put 4.2
 behind: the surface's minimum from half the seeds missed by 14.5); at the old margin of 10
 that cohesion was dropped. At 30 the worst case keeps 11 BIC to spare, and on the detection
-entries it still drops 3.8 of 6 candidates on
-average (benchmarks/diagnose_power.py --report). A safety net on top (`reinstated`): when
+entries it still drops 3.8 of 6 candidates on average (benchmarks/diagnose_power.py
+--report). A safety net on top (`reinstated`): when
 the kept candidates' fits show the predictions were off (a fit far worse than its prediction
 flattered the front-runners), a dropped candidate whose prediction, moved by the most
 pessimistic of those errors, lies within SCREEN_DBIC of the best BIC fitted is fitted after
