@@ -48,3 +48,30 @@ def test_next_measurements_are_ranked_rows_naming_both_models():
 
 def test_no_limits_or_next_measurement_gives_no_rows():
     assert limit_rows({}) == [] and next_measurement_rows({"next_measurement": None}) == []
+
+
+def test_the_printed_diagnosis_names_the_failing_level_and_marks_predicted_values(capsys):
+    """The title says at which |z| a line fails (it grows with the number of values, so a bare
+    "1 failing" leaves the reader to guess); a candidate the surface's screening dropped shows
+    the value its grid's surface predicted, marked so, not as a grid point."""
+    from orepass_app.cli.diagnose import print_diagnosis
+
+    fitted = dict(effect="plate_friction", kind="physics", params=dict(mu_p=0.0096),
+                  uncertainty=dict(mu_p=0.00025), score=0.65, bic=114.8, fixes=["x"],
+                  leaves=[], breaks=[])
+    result = dict(baseline=dict(score=1.73, values=168, band_99=[0.74, 1.3], failing=["x"],
+                                bic=313.2, z_fail=4.01),
+                  candidates=[fitted],
+                  screening=dict(seeds=2, by="surface", candidates=[
+                      dict(effect="cohesion", params=dict(gamma=0.1764), score=1.46,
+                           bic=250.7, dbic=113.0, kept=False)]),
+                  verdict=dict(status="explained", text="Missing: plate_friction."), runs=385)
+    print_diagnosis(result)
+    text = " ".join(capsys.readouterr().out.split())
+    assert "1 failing (|z| > 4.01); BIC 313.2" in text
+    assert "gamma = 0.1764 (predicted)" in text and "(grid)" not in text
+    del result["baseline"]["z_fail"]                 # a diagnosis.json from before the level
+    result["screening"]["by"] = "grid"
+    print_diagnosis(result)
+    text = " ".join(capsys.readouterr().out.split())
+    assert "1 failing; BIC 313.2" in text and "gamma = 0.1764 (grid)" in text

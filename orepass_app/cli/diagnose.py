@@ -21,13 +21,19 @@ from .progress import ConsoleWatcher
 from .serve import needs_out, with_serve
 
 
+def _level(base: dict) -> str:
+    """The |z| beyond which a line fails (it grows with the number of values), as compare
+    prints it; "" in a diagnosis written before the baseline recorded it."""
+    return "" if base.get("z_fail") is None else f" (|z| > {base['z_fail']:.2f})"
+
+
 def print_diagnosis(result: dict) -> None:
     base = result["baseline"]
     table = Table("candidate", "fitted", "score", "BIC", "dBIC", "fixes", "leaves", "breaks",
                   title=f"orepass diagnose: baseline score {base['score']:.2f} over "
                         f"{base['values']} values (99% band if the model agrees: "
                         f"{base['band_99'][0]:.2f}-{base['band_99'][1]:.2f}), "
-                        f"{len(base['failing'])} failing; BIC {base['bic']:.1f}")
+                        f"{len(base['failing'])} failing{_level(base)}; BIC {base['bic']:.1f}")
     best = result["candidates"][0]["bic"] if result["candidates"] else 0.0
     for c in result["candidates"]:
         fitted = ", ".join(f"{k} = {v:.4g}" + (f" ± {c['uncertainty'][k]:.2g}"
