@@ -52,7 +52,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from _common import machine_info, screening_record, write_json  # noqa: E402
 
 # the default results of each search and screening (a file holds one such setting's entries;
-# an entry without "screen" was made without screening)
+# an entry from before the "screen" key counts as screened if it records a screening, and as
+# unknown, matching either, if it fitted nothing)
 RESULTS = {("bracket", False): ROOT / "benchmarks" / "results" / "diagnose_confusion.json",
            ("surface", False): ROOT / "benchmarks" / "results" /
            "diagnose_confusion_surface_closecall.json",
@@ -172,12 +173,14 @@ def main() -> int:
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {(e["hidden"], e["replicate"]) for e in entries}
-        other = {(e.get("search", "bracket"), e.get("screen", False)) for e in entries} - \
-            {(args.search, args.screen)}
+        made = {(e.get("search", "bracket"), e.get("screen", True if "screening" in e else
+                                                   None if not e.get("ranking") else False))
+                for e in entries}
+        other = {(s, c) for s, c in made if c is not None} - {(args.search, args.screen)}
         if other:
-            made = ", ".join(f"the {s} search with screening {'on' if c else 'off'}"
+            said = ", ".join(f"the {s} search with screening {'on' if c else 'off'}"
                              for s, c in sorted(other))
-            ap.error(f"{out} holds entries of {made}; give --results another file for "
+            ap.error(f"{out} holds entries of {said}; give --results another file for "
                      "this one")
         for rep in range(args.replicates):
             for hidden in args.hidden:

@@ -424,16 +424,49 @@ def test_a_candidate_screened_out_by_a_misleading_surface_is_fitted_after_all():
     by = {c["effect"]: c for c in rec["candidates"]}
     assert by["plate_friction"]["dbic"] > SURFACE_SCREEN_DBIC, rec      # dropped at first
     assert by["plate_friction"]["reinstated"] and by["plate_friction"]["kept"]
-    # wall friction too: its prediction (87 behind the decoys') lies below their fits
-    fitted = {c["effect"]: c["bic"] for c in res["candidates"]}
-    assert by["wall_friction"]["bic"] < min(fitted["cohesion"], fitted["rolling_resistance"])
+    # wall friction too: its prediction (87 behind the decoys') lies below their fits, as the
+    # decision saw them (each prediction plus its error)
+    errors = rec["prediction_errors"]
+    decoys = [by[n]["bic"] + errors[n] for n in ("cohesion", "rolling_resistance")]
+    assert by["wall_friction"]["bic"] < min(decoys)
     assert by["wall_friction"]["reinstated"]
+    listed = [c["effect"] for c in res["candidates"]]
+    assert sorted(listed) == sorted(names)                          # each one once
     assert rec["prediction_errors"]["rolling_resistance"] > SURFACE_SCREEN_DBIC
     full = [m[0].name for s, b in ev.batches[1:] if s == FULL_SEEDS for m in b if m]
     assert "plate_friction" in full
     v = res["verdict"]
     assert v["status"] == "explained" and v["effect"] == "plate_friction", v["text"]
     assert "fitted after all" in v["text"] and any("fitted after all" in x for x in lines)
+
+
+def test_the_safety_net_moves_a_dropped_prediction_by_the_most_pessimistic_error():
+    """`reinstated` on a screening record and the kept ones' fits. A front-runner flattered by
+    30 and another predicted 30 too pessimistic: the best fit is the second's (95), and a
+    candidate dropped 34 behind the best prediction, moved by -30, lies within 10 of it: it
+    comes back (compared as predicted it would not: 134 against 105). Predictions pessimistic
+    alike bring none back. A grid screening (the bracket's) is never second-guessed."""
+    from orepass_app.study.diagnose import Candidate, reinstated
+
+    def record(preds: dict, by: str = "surface") -> dict:
+        top = min(preds.values())
+        return dict(by=by, candidates=[dict(effect=n, bic=b, dbic=b - top, kept=b - top < 30)
+                                       for n, b in preds.items()])
+
+    def fit(name: str, bic: float) -> Candidate:
+        return Candidate(effect=name, kind="physics", params={}, uncertainty={}, score=1.0,
+                         chi2=bic, bic=bic, evidence=-bic / 2, fixes=[], leaves=[], breaks=[],
+                         path=[], at_bound=[])
+
+    rec = record(dict(a=100.0, b=125.0, c=134.0, d=160.0))
+    assert reinstated(rec, [fit("a", 130.0), fit("b", 95.0)]) == ["c"]
+    assert rec["prediction_errors"] == dict(a=30.0, b=-30.0)
+    by = {c["effect"]: c for c in rec["candidates"]}
+    assert by["c"]["kept"] and by["c"].get("reinstated") and not by["d"]["kept"]
+    alike = record(dict(a=100.0, b=105.0, c=131.0))
+    assert reinstated(alike, [fit("a", 80.0), fit("b", 85.0)]) == []
+    grid = record(dict(a=100.0, b=125.0, c=134.0), by="grid")
+    assert reinstated(grid, [fit("a", 130.0), fit("b", 95.0)]) == []
 
 
 def test_an_interrupt_during_the_close_call_keeps_every_fit_made():

@@ -47,8 +47,8 @@ entries it still drops 3.8 of 6 candidates on average (benchmarks/diagnose_power
 --report). A safety net on top (`reinstated`): when
 the kept candidates' fits show the predictions were off (a fit far worse than its prediction
 flattered the front-runners), a dropped candidate whose prediction, moved by the most
-pessimistic of those errors, lies within SCREEN_DBIC of the best BIC fitted is fitted after
-all. The bracket search's screening judges by the best grid point, which dropped the hidden
+pessimistic of those errors (or by none, if none was pessimistic), lies within SCREEN_DBIC of
+the best BIC fitted is fitted after all. The bracket search's screening judges by the best grid point, which dropped the hidden
 effect in 2 of 17 (3rd, up to 32 BIC behind: the grid points straddle the value); its margin
 stays SCREEN_DBIC and it is asked for only. The screened runs are the first seeds of the full
 ones; the dropped candidates and their screening BIC are in the result ("screening") and the
@@ -386,7 +386,6 @@ def diagnose(evaluate: Callable, candidates: list[str],
         more = fit_effects(back, ask, progress=progress, surface=surface,
                            searching=partial["searching"])
         finals.update(_evaluated(back, more, confirm, base_failing, surface, partial, out))
-        partial["screening"] = screening
     record = dict(dbic=CLOSE_DBIC, refitted=[], surface_fits=[])
     refitted = record["refitted"]
     # the two best fitted again by the bracket, until both are (a refit can move a third up)
@@ -617,7 +616,11 @@ def reinstated(record: dict, fitted: list[Candidate]) -> list[str]:
     SCREEN_DBIC of the best BIC fitted, not of the best predicted: in the walkthrough the
     surface put rolling resistance first and the hidden plate friction 10.7 behind, and the
     full fits put plate friction 95 ahead (rolling resistance's prediction was 72 too low).
-    A screening that erred alike for every candidate brings none back."""
+    The error of a dropped candidate is not known, so it is taken as the most pessimistic
+    seen, and never as worse than none: predictions too pessimistic alike bring none back,
+    while predictions that flattered every front-runner alike can bring back what lies within
+    10 BIC of their fits. The net errs on the side of fitting more (in the five diagnoses
+    measured so far it never acted: README, "Screening")."""
     if record.get("by") != "surface":
         return []
     predicted = {c["effect"]: c["bic"] for c in record["candidates"]}

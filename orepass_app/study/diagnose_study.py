@@ -27,6 +27,14 @@ from .new_cases import planned_runs as new_cases_runs
 from .watch import Interrupted, Watcher
 
 
+def _to_fit(names: list[str], partial: dict) -> int:
+    """How many candidates the diagnosis was to fit: after a screening, those it kept."""
+    screening = partial.get("screening")
+    if not screening:
+        return len(names)
+    return sum(c["kept"] for c in screening["candidates"])
+
+
 def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
                    candidates: list[str] | None, settings: RunSettings, *,
                    seeds: int | None = None, out_dir: Path | None = None,
@@ -102,7 +110,8 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
         path = None if out_dir is None else out_dir / "diagnose.partial.json"
         if path is not None:
             write_json_atomic(path, dict(partial, complete=False, verdict=None))
-        raise Interrupted(len(partial.get("candidates", [])), len(names), path) from None
+        raise Interrupted(len(partial.get("candidates", [])), _to_fit(names, partial),
+                          path) from None
     result["runs"] = evaluate.runs
     result["failed_runs"] = [dict(scenario=f.scenario, seed=f.seed, error=f.error)
                              for f in evaluate.failures]
