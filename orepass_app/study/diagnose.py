@@ -37,10 +37,10 @@ front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate w
 search's margin of the best. The surface search judges each candidate by the minimum its
 grid's response surface predicts for the full seeds, on the grids it runs anyway, so its
 screening costs no run and saves each dropped candidate's two points on all the seeds; its
-margin is SURFACE_SCREEN_DBIC (30). Why 30: over 33 diagnoses that fitted a hidden effect (29 of
-the detection benchmark, benchmarks/diagnose_power.py --part surface_grids, 3 of the confusion
-benchmark, the README's walkthrough, 10.7 behind) the hidden effect's predicted place was at
-most 18.7 BIC behind the best (a hidden cohesion at 2% noise, which the full fits put 4.2
+margin is SURFACE_SCREEN_DBIC (30). Why 30: over 39 diagnoses that fitted a hidden effect (29 of
+the detection benchmark, benchmarks/diagnose_power.py --part surface_grids, 10 of the confusion
+benchmark over three replicates, among them the README walkthrough's data, 10.7 behind) the
+hidden effect's predicted place was at most 18.7 BIC behind the best (a hidden cohesion at 2% noise, which the full fits put 4.2
 behind: the surface's minimum from half the seeds missed by 14.5); at the old margin of 10
 that cohesion was dropped. At 30 the worst case keeps 11 BIC to spare, and on the detection
 entries it still drops 3.8 of 6 candidates on average (benchmarks/diagnose_power.py
@@ -619,8 +619,8 @@ def reinstated(record: dict, fitted: list[Candidate]) -> list[str]:
     The error of a dropped candidate is not known, so it is taken as the most pessimistic
     seen, and never as worse than none: predictions too pessimistic alike bring none back,
     while predictions that flattered every front-runner alike can bring back what lies within
-    10 BIC of their fits. The net errs on the side of fitting more (in the five diagnoses
-    measured so far it never acted: README, "Screening")."""
+    10 BIC of their fits. The net errs on the side of fitting more (in the eleven diagnoses
+    run with it so far it never acted: README, "Screening")."""
     if record.get("by") != "surface":
         return []
     predicted = {c["effect"]: c["bic"] for c in record["candidates"]}
