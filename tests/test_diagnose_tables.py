@@ -75,3 +75,14 @@ def test_the_printed_diagnosis_names_the_failing_level_and_marks_predicted_value
     print_diagnosis(result)
     text = " ".join(capsys.readouterr().out.split())
     assert "1 failing; BIC 313.2" in text and "gamma = 0.1764 (grid)" in text
+
+
+def test_an_interrupted_diagnosis_counts_the_candidates_its_screening_kept():
+    """"3 of 6 candidates fitted" would say half is missing when the screening had kept only
+    three to fit: the count is of those it kept (all of them before any screening)."""
+    from orepass_app.study.diagnose_study import _to_fit
+
+    names = ["a", "b", "c", "d", "e", "f"]
+    assert _to_fit(names, {}) == 6
+    kept = dict(screening=dict(candidates=[dict(effect=n, kept=n in "abc") for n in names]))
+    assert _to_fit(names, kept) == 3
