@@ -378,18 +378,25 @@ def diagnose(evaluate: Callable, candidates: list[str],
     full = getattr(evaluate, "full_path", lambda: evaluate)()
     confirm = many if full is evaluate else _remembered(_as_batch(full))
     finals = _evaluated(names, fits, confirm, base_failing, surface, partial, out)
-    # a screened-out candidate the fits' own prediction errors bring back near the best
-    while screening is not None and (back := reinstated(screening, out)):
-        if progress:
-            progress(f"screening: {' and '.join(back)} fitted after all (within "
-                     f"{SCREEN_DBIC:g} BIC of the best fit, given the predictions' errors)")
-        more = fit_effects(back, ask, progress=progress, surface=surface,
-                           searching=partial["searching"])
-        finals.update(_evaluated(back, more, confirm, base_failing, surface, partial, out))
     record = dict(dbic=CLOSE_DBIC, refitted=[], surface_fits=[])
     refitted = record["refitted"]
-    # the two best fitted again by the bracket, until both are (a refit can move a third up)
-    while surface is not None and (close := [n for n in _close_call(out) if n not in refitted]):
+    # until neither asks for more: a screened-out candidate that the fits' own prediction
+    # errors bring back near the best, and the two best fitted again by the bracket, until
+    # both are (a refit can move a third up, or move the best fit and so what comes back)
+    while True:
+        if screening is not None and (back := reinstated(screening, out)):
+            if progress:
+                progress(f"screening: {' and '.join(back)} fitted after all (within "
+                         f"{SCREEN_DBIC:g} BIC of the best fit, given the predictions' "
+                         "errors)")
+            more = fit_effects(back, ask, progress=progress, surface=surface,
+                               searching=partial["searching"])
+            finals.update(_evaluated(back, more, confirm, base_failing, surface, partial,
+                                     out))
+            continue
+        close = [] if surface is None else [n for n in _close_call(out) if n not in refitted]
+        if not close:
+            break
         record["surface_fits"] += [dict(effect=c.effect, params=c.params, score=c.score,
                                         bic=c.bic) for c in out if c.effect in close]
         refitted += close
