@@ -15,7 +15,7 @@ at its bound 4.2 BIC ahead, where the bracket names cohesion 6.7 ahead). The bra
 ("bracket", the default before) refines the best grid point's bracket by golden-section
 steps on chi-square itself, all on all the seeds: about 1,100 runs for a default diagnosis
 of the quick study (825 with three seeds), against about 505 for the surface search when the
-call is clear.
+call is clear, and 385 with its screening (below).
 Candidates are ranked by the
 Bayesian information criterion, BIC = chi^2 + k ln N (k fitted parameters, N measured values;
 Schwarz 1978), which penalises every added parameter; a BIC difference under 2 is "not worth
