@@ -4,8 +4,9 @@ study -> the confusion matrix (hidden against diagnosed) and the recovery error.
 For each entry: `synth` measurements from the quick study with one effect hidden (truth seeds
 from synth.TRUTH_FIRST_SEED + 1000 x replicate, noise 2%), then `diagnose` with every built-in
 effect as a candidate on the model's own seeds. The model's runs do not depend on the
-measurements, so through the run cache (orepass_app/cache.py) the entries share them. Entries are appended to the JSON as they
-finish, so an interrupted sweep resumes where it stopped (entries already there are skipped).
+measurements, so through the run cache (orepass_app/cache.py) the entries share them. Entries
+are appended to the JSON as they finish, so an interrupted sweep resumes where it stopped
+(entries already there are skipped).
 
     python benchmarks/diagnose_confusion.py                        # the default sweep
     python benchmarks/diagnose_confusion.py --hidden plate_friction:mu_p=0.01 --replicates 2
@@ -15,9 +16,9 @@ finish, so an interrupted sweep resumes where it stopped (entries already there 
     python benchmarks/diagnose_confusion.py --search bracket --results results/b.json
 
 The defaults are diagnose's (the surface search with its screening; `--no-screen` without).
-Each entry records whether it screened; when it did, also the screening: which candidates it kept, and the hidden effect's place and BIC
-distance there (the check that screening never drops the true effect; the report counts the
-drops).
+Each entry records whether it screened; when it did, also the screening: which candidates it
+kept, and the hidden effect's place and BIC distance there (the check that screening never
+drops the true effect; the report counts the drops).
 
 A hidden effect that leaves no mark above the noise should come back "nothing_missing": that is
 the right answer for it, and the matrix shows it as such.
@@ -39,7 +40,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from orepass_app.runs.cache import RunCache  # noqa: E402
-from orepass_app.study.diagnose import SEARCHES, diagnose, screens_by_default  # noqa: E402
+from orepass_app.study.diagnose import SEARCHES, diagnose, screening_on  # noqa: E402
 from orepass_app.effects import EffectSpec, default_candidates  # noqa: E402
 from orepass_app.runs.ensemble import run_study  # noqa: E402
 from orepass_app.runs.settings import RunSettings  # noqa: E402
@@ -51,9 +52,7 @@ from orepass_app.study.synth import TRUTH_FIRST_SEED, synthesize  # noqa: E402
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from _common import machine_info, screening_record, write_json  # noqa: E402
 
-# the default results of each search and screening (a file holds one such setting's entries;
-# an entry from before the "screen" key counts as screened if it records a screening, and as
-# unknown, matching either, if it fitted nothing)
+# the default results of each search and screening (a file holds one such setting's entries)
 RESULTS = {("bracket", False): ROOT / "benchmarks" / "results" / "diagnose_confusion.json",
            ("surface", False): ROOT / "benchmarks" / "results" /
            "diagnose_confusion_surface_closecall.json",
@@ -99,6 +98,16 @@ def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
     if record:
         entry["screening"] = record
     return entry
+
+
+def setting(entry: dict) -> tuple[str, bool | None]:
+    """(search, screen) an entry was made with. An entry from before the "screen" key counts
+    as screened if it records a screening, as unscreened if it fitted candidates without one,
+    and as unknown (None: it matches either) if it fitted nothing."""
+    screen = entry.get("screen")
+    if screen is None and ("screening" in entry or entry.get("ranking")):
+        screen = "screening" in entry
+    return entry.get("search", "bracket"), screen
 
 
 def report(entries: list[dict]) -> str:
@@ -163,8 +172,7 @@ def main() -> int:
                     help="the JSON to resume and write (default: the search's own in "
                          "benchmarks/results)")
     args = ap.parse_args()
-    if args.screen is None:
-        args.screen = screens_by_default(args.search)
+    args.screen = screening_on(args.screen, args.search)
     out = args.results or RESULTS.get((args.search, args.screen))
     if out is None:
         ap.error(f"no default results file for the {args.search} search with screening "
@@ -173,10 +181,8 @@ def main() -> int:
     if not args.report:
         study = load_study(ROOT / "scenarios" / "quick" / "study.toml")
         done = {(e["hidden"], e["replicate"]) for e in entries}
-        made = {(e.get("search", "bracket"), e.get("screen", True if "screening" in e else
-                                                   None if not e.get("ranking") else False))
-                for e in entries}
-        other = {(s, c) for s, c in made if c is not None} - {(args.search, args.screen)}
+        other = {(s, c) for s, c in map(setting, entries) if c is not None} - \
+            {(args.search, args.screen)}
         if other:
             said = ", ".join(f"the {s} search with screening {'on' if c else 'off'}"
                              for s, c in sorted(other))

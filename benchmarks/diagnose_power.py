@@ -275,7 +275,7 @@ def surface_grid_ranking(study, entry: dict, args) -> dict:
     """Where the hidden effect ranks when every candidate is judged by the minimum its
     half-seed grid's response surface predicts for the full seeds (what `diagnose --search
     surface --screen` judges by), and which candidates that screening keeps."""
-    from orepass_app.study.diagnose import (SCREEN_KEEP, grid_models, screen_margin,
+    from orepass_app.study.diagnose import (front_runners, grid_models, screen_margin,
                                             surface_grid_best)
 
     ev = draw_evaluator(study, _hidden(entry), entry["draw"], entry["noise"], args.seeds,
@@ -286,8 +286,8 @@ def surface_grid_ranking(study, entry: dict, args) -> dict:
     full_seeds = {c.name: len(study.seeds(c, ev.seeds)) for c in study.cases}
     best = surface_grid_best(models, owner, cmps[:-1], cmps[-1], full_seeds)
     order = sorted(best, key=lambda n: best[n][0])
-    top, margin = best[order[0]][0], screen_margin(True)
-    kept = [n for i, n in enumerate(order) if i < SCREEN_KEEP or best[n][0] - top < margin]
+    top = best[order[0]][0]
+    kept = front_runners(order, {n: best[n][0] - top for n in order}, screen_margin(True))
     return dict(hidden=entry["hidden"], draw=entry["draw"], effect=entry["effect"],
                 place=order.index(entry["effect"]) + 1, dbic=best[entry["effect"]][0] - top,
                 kept=kept, true_kept=entry["effect"] in kept,
@@ -298,14 +298,14 @@ def surface_grid_report(ranks: list[dict]) -> str:
     """The hidden effect's place on the surfaces, and what diagnose's screening keeps at its
     current margin (judged again from each entry's stored distances, so a changed margin
     needs no new run; the entries' own "kept" are those of the margin they were made with)."""
-    from orepass_app.study.diagnose import SCREEN_KEEP, screen_margin
+    from orepass_app.study.diagnose import front_runners, screen_margin
 
     if not ranks:
         return "surface grid ranking: no entry yet"
     margin = screen_margin(True)
     places = [r["place"] for r in ranks]
-    kept = [[n for i, (n, d, _) in enumerate(r["order"]) if i < SCREEN_KEEP or d < margin]
-            for r in ranks]
+    kept = [front_runners([n for n, _, _ in r["order"]], {n: d for n, d, _ in r["order"]},
+                          margin) for r in ranks]
     true_kept = sum(r["effect"] in k for r, k in zip(ranks, kept))
     return (f"on the half-seed grids' response surfaces the hidden effect came first in "
             f"{places.count(1)} of {len(ranks)} entries (places: {', '.join(map(str, places))}; "

@@ -26,33 +26,33 @@ Verdicts: "nothing_missing" (the model without effects agrees within the noise),
 "explained" (a candidate beats the baseline's BIC by at least 2, brings the score into the
 band an agreeing model reaches, fixes every failing line and sits inside its physical bounds:
 a fit at a bound is flagged, never an explanation), "unexplained" (no candidate does:
-something outside the library is missing). A candidate that is a value rather than physics (wall_friction) is reported as
-"nothing is missing, a value is off"; one that is a solver artefact (local_damping, offered
-only when asked for) as "matched only numerically".
+something outside the library is missing). A candidate that is a value rather than physics
+(wall_friction) is reported as "nothing is missing, a value is off"; one that is a solver
+artefact (local_damping, offered only when asked for) as "matched only numerically".
 
 Screening (`screen`, more than SCREEN_KEEP candidates; on by default with the surface search,
 off with the bracket): first a look at every candidate's coarse grid on half the seeds
 (Evaluator.screening; at least 2 seeds per case), then the full search only for the
 front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate within the
-search's margin of the best. The surface search judges each candidate by the minimum its
-grid's response surface predicts for the full seeds, on the grids it runs anyway, so its
-screening costs no run and saves each dropped candidate's two points on all the seeds; its
-margin is SURFACE_SCREEN_DBIC (30). Why 30: over 39 diagnoses that fitted a hidden effect (29 of
-the detection benchmark, benchmarks/diagnose_power.py --part surface_grids, 10 of the confusion
+search's margin of the best. The surface search judges each candidate by the minimum its grid's
+response surface predicts for the full seeds, on the grids it runs anyway, so its screening
+costs no run and saves each dropped candidate's two points on all the seeds; its margin is
+SURFACE_SCREEN_DBIC (30). Why 30: over 39 diagnoses that fitted a hidden effect (29 of the
+detection benchmark, benchmarks/diagnose_power.py --part surface_grids, 10 of the confusion
 benchmark over three replicates, among them the README walkthrough's data, 10.7 behind) the
-hidden effect's predicted place was at most 18.7 BIC behind the best (a hidden cohesion at 2% noise, which the full fits put 4.2
-behind: the surface's minimum from half the seeds missed by 14.5); at the old margin of 10
-that cohesion was dropped. At 30 the worst case keeps 11 BIC to spare, and on the detection
-entries it still drops 3.8 of 6 candidates on average (benchmarks/diagnose_power.py
---report). A safety net on top (`reinstated`): when
-the kept candidates' fits show the predictions were off (a fit far worse than its prediction
-flattered the front-runners), a dropped candidate whose prediction, moved by the most
-pessimistic of those errors (or by none, if none was pessimistic), lies within SCREEN_DBIC of
-the best BIC fitted is fitted after all. The bracket search's screening judges by the best grid point, which dropped the hidden
-effect in 2 of 17 (3rd, up to 32 BIC behind: the grid points straddle the value); its margin
-stays SCREEN_DBIC and it is asked for only. The screened runs are the first seeds of the full
-ones; the dropped candidates and their screening BIC are in the result ("screening") and the
-verdict's text.
+hidden effect's predicted place was at most 18.7 BIC behind the best (a hidden cohesion at 2%
+noise, which the full fits put 4.2 behind: the surface's minimum from half the seeds missed by
+14.5); at the old margin of 10 that cohesion was dropped. At 30 the worst case keeps 11 BIC to
+spare, and on the detection entries it still drops 3.8 of 6 candidates on average
+(benchmarks/diagnose_power.py --report). A safety net on top (`reinstated`): when the kept
+candidates' fits show the predictions were off (a fit far worse than its prediction flattered
+the front-runners), a dropped candidate whose prediction, moved by the most pessimistic of
+those errors (or by none, if none was pessimistic), lies within SCREEN_DBIC of the best BIC
+fitted is fitted after all. The bracket search's screening judges by the best grid point, which
+dropped the hidden effect in 2 of 17 (3rd, up to 32 BIC behind: the grid points straddle the
+value); its margin stays SCREEN_DBIC and it is asked for only. The screened runs are the first
+seeds of the full ones; the dropped candidates and their screening BIC are in the result
+("screening") and the verdict's text.
 """
 
 from __future__ import annotations
@@ -349,7 +349,7 @@ def diagnose(evaluate: Callable, candidates: list[str],
     (module doc)."""
     if search not in SEARCHES:
         raise ValueError(f"search {search!r} is not one of {', '.join(SEARCHES)}")
-    screen = screens_by_default(search) if screen is None else screen
+    screen = screening_on(screen, search)
     partial = {} if partial is None else partial
     candidates = list(dict.fromkeys(candidates))        # a name given twice is one candidate
     base = evaluate(())
@@ -422,14 +422,21 @@ def diagnose(evaluate: Callable, candidates: list[str],
     return result
 
 
-def screens_by_default(search: str) -> bool:
-    """Whether a diagnosis with `search` screens unless told otherwise (module doc)."""
-    return search == "surface"
+def screening_on(screen: bool | None, search: str) -> bool:
+    """Whether a diagnosis with `search` screens: as asked, or by default with the surface
+    search only (module doc)."""
+    return search == "surface" if screen is None else screen
 
 
 def screen_margin(by_surface: bool) -> float:
     """The BIC margin within which a screened candidate is fitted in full (module doc)."""
     return SURFACE_SCREEN_DBIC if by_surface else SCREEN_DBIC
+
+
+def front_runners(order: list[str], dbic: dict[str, float], margin: float) -> list[str]:
+    """The candidates a screening keeps: the SCREEN_KEEP first of `order` (best first) and
+    every one whose BIC lies within `margin` of the best (`dbic`: its distance)."""
+    return [n for i, n in enumerate(order) if i < SCREEN_KEEP or dbic[n] < margin]
 
 
 def _evaluated(names: list[str], fits: dict, confirm: Callable, base_failing: set,
@@ -606,7 +613,7 @@ def screen_candidates(names: list[str], evaluate, many: Callable,
     order = sorted(names, key=lambda n: best[n][0])
     top = best[order[0]][0]
     margin = screen_margin(surface is not None)
-    kept = [n for i, n in enumerate(order) if i < SCREEN_KEEP or best[n][0] - top < margin]
+    kept = front_runners(order, {n: best[n][0] - top for n in order}, margin)
     record = dict(seeds=seeds, keep=SCREEN_KEEP, dbic=margin,
                   by="grid" if surface is None else "surface",
                   candidates=[dict(effect=n, params=best[n][1], score=best[n][2],
@@ -631,17 +638,16 @@ def reinstated(record: dict, fitted: list[Candidate]) -> list[str]:
     if record.get("by") != "surface":
         return []
     predicted = {c["effect"]: c["bic"] for c in record["candidates"]}
-    errors = [c.bic - predicted[c.effect] for c in fitted if c.effect in predicted]
+    errors = {c.effect: c.bic - predicted[c.effect] for c in fitted if c.effect in predicted}
     if not errors:
         return []
-    slack = min(0.0, *errors)
+    record["prediction_errors"] = errors
+    slack = min(0.0, *errors.values())
     best = min(c.bic for c in fitted)
     back = [c for c in record["candidates"]
             if not c["kept"] and c["bic"] + slack < best + SCREEN_DBIC]
     for c in back:
         c["kept"] = c["reinstated"] = True
-    record["prediction_errors"] = {c.effect: c.bic - predicted[c.effect] for c in fitted
-                                   if c.effect in predicted}
     return [c["effect"] for c in back]
 
 

@@ -20,7 +20,7 @@ from ..runs.executors import check_reachable
 from ..runs.settings import RunSettings
 from ..tables import diagnosis_rows, limit_rows, next_measurement_rows, write_tables
 from .diagnose import (GRID_POINTS, LIMITS, SCREEN_KEEP, SEARCHES, diagnose,
-                       planned_evaluations, screens_by_default)
+                       planned_evaluations, screening_on)
 from .evaluate import Evaluator
 from .measurements import load_study_and_measurements, one_seed_notice
 from .new_cases import planned_runs as new_cases_runs
@@ -67,7 +67,7 @@ def diagnose_study(study_ref: str | Path, measurements: str | Path | None,
     for notice in [*meas.notices, one_seed_notice(study, seeds)]:
         if notice:
             watch.notice(notice)
-    screen = screens_by_default(search) if screen is None else screen
+    screen = screening_on(screen, search)
     evaluate = Evaluator(study, meas, settings, seeds=seeds, reuse_settle=reuse_settle)
     planned = 1 + sum(planned_evaluations(n, search) for n in names)   # baseline, searches
     per_model = evaluate.runs_per_model()
