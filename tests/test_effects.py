@@ -253,13 +253,16 @@ def test_plate_friction_makes_the_base_load_saturate_as_janssen_predicts():
     base = load_scenario(SCENARIO).with_overrides(geometry={"width_mm": 90.0},
                                                   material={"friction_wall": 0.0})
     lam = {}
+    counts = (100, 250, 500)
     for mu_p in (0.005, 0.02):
         with_plates = dataclasses.replace(base, effects=(EffectSpec.of("plate_friction",
                                                                        {"mu_p": mu_p}),))
-        cols = measure_columns((100, 250, 500), (1,), workers=2, base=with_plates)
-        H = np.array([c.H for c in cols])
-        f = np.array([c.fraction for c in cols])
+        # two packings per height, averaged: one packing's base fraction of a 100-grain
+        # column scatters by 0.02-0.03 about the mean, as much as the tolerance below
+        cols = measure_columns(counts, (1, 2), workers=2, base=with_plates)
         assert all(c.settle_converged for c in cols)
+        H = np.array([np.mean([c.H for c in cols if c.count == n]) for n in counts])
+        f = np.array([np.mean([c.fraction for c in cols if c.count == n]) for n in counts])
         assert np.all(np.diff(f) < 0)                       # saturating, not hydrostatic
         lam[mu_p], _ = fit_length(H, f)
         assert np.abs(f - janssen_fraction(H, lam[mu_p])).max() < 0.03

@@ -9,6 +9,12 @@ trigonometric functions) by the CPU's vector units, their last bits differ, and 
 carry that far. The same code that gave results_before_move.json on an Intel Xeon with
 AVX-512 gives results_before_move_avx2.json on an AMD EPYC without it (recorded at 91fea5f);
 the test takes the file for the CPU it runs on.
+
+tiny_effects.toml@1 was recorded again in both files when plate friction became a force
+predicted between steps (it had been a pivot joint per grain inside pymunk's solver); the
+AVX2 numbers came from an AVX-512 machine with numpy's AVX-512 loops switched off
+(NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL"), which gives that file's other runs to the
+bit. Each file's "rerecorded" entry says so.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ import pymunk
 import pymunk.batch as pb
 import pytest
 
-from orepass_app.effects import available
+from orepass_app.effects.base import Effect, Param
 from orepass_app.engine import contact_kernels as ck
 from orepass_app.engine.simulation import Simulation
 from orepass_app.engine.scenario import load_scenario
@@ -49,13 +49,15 @@ def test_id_lookup_of_close_and_far_addresses_and_unknown_ids():
 
 
 def test_a_body_added_after_the_world_is_no_particle_and_no_contact_partner(released):
-    """Plate friction's joints bring the space's static body into the body list; a test segment
+    """A joint to the space's static body brings that body into the body list; a test segment
     adds its own. Neither may come back as a (duplicate) particle in the state."""
     world = released.world
     body = pymunk.Body(body_type=pymunk.Body.STATIC)
     world.space.add(body, pymunk.Segment(body, (5.0, 5.0), (5.1, 5.0), 0.001))
-    effect = available()["plate_friction"](mu_p=0.01)
-    effect.setup(world)
+    joint = pymunk.PivotJoint(world.body(0), world.space.static_body, (0.0, 0.0),
+                              tuple(world.body(0).position))
+    joint.max_force = 0.0           # holds nothing: it is here for the static body it lists
+    world.space.add(joint)
     st = world.read_state()
     assert len(np.unique(st.pid)) == len(st.pid) == world.n_alive
     assert set(st.pid.tolist()) == set(np.flatnonzero(world.alive).tolist())
@@ -83,10 +85,23 @@ def test_contacts_come_sorted_by_particle_then_partner_with_the_particle_first(r
     assert np.all(towards > 0)
 
 
+class _EveryFifthStep(Effect):
+    """An effect that refreshes something every fifth step (a cap, a table) and does nothing
+    in between."""
+
+    name = "every_fifth_step"
+    params = {"k": Param(off=0.0, lo=0.0, hi=1.0, unit="-", meaning="unused")}
+
+    def acts_on_step(self, step: int) -> bool:
+        return step % 5 == 0
+
+    def apply(self, world, bodies, contacts) -> None:
+        world.add_torque(np.zeros(len(world.radius)))
+
+
 def test_an_effect_that_acts_every_few_steps_reads_nothing_in_between(released, monkeypatch):
     world = released.world
-    effect = available()["plate_friction"](mu_p=0.01)
-    effect.setup(world)
+    effect = _EveryFifthStep(k=0.5)
     world.effects.append(effect)
     reads = []
     monkeypatch.setattr(world, "read_contacts", lambda touching=False, points=True:
@@ -168,7 +183,7 @@ def _reference_cohesion(world, c, gamma):
 def test_compiled_contact_read_equals_the_numpy_read_to_the_bit(released, touching, points):
     """Sorted, filtered, particle first, impulse and normal flipped with the swap: the same
     arrays as the numpy code gave, on a packed pass whose space also holds a body this World
-    does not know (plate friction's static body, a hand-made segment: left out). The
+    does not know (a hand-made segment and its static body: left out). The
     effects' read (no points) gives the same contacts without the point."""
     world = released.world
     got = world.read_contacts(touching=touching, points=points)
@@ -199,6 +214,72 @@ def test_compiled_rolling_and_cohesion_sums_equal_the_numpy_ones_to_the_bit(rele
         want = _reference_cohesion(world, c, gamma)
         got = ck.cohesion_forces(c.a, c.b, c.normal, world.radius, gamma)
         assert got.shape == want.shape and np.array_equal(got, want)
+
+
+def _reference_plate_sums(world, c):
+    """Each particle's sum of |J_n| and of its contacts' impulses, added contact by contact,
+    a's side then b's (negated): np.add.at on the interleaved sides is sequential."""
+    n = len(world.radius)
+    pp = c.b >= 0
+    jn = np.abs(c.impulse[:, 0] * c.normal[:, 0] + c.impulse[:, 1] * c.normal[:, 1])
+    side = np.stack([c.a, np.where(pp, c.b, n)], axis=1).reshape(-1)   # n: a dropped slot
+    sign = np.stack([np.ones(len(c.a)), -np.ones(len(c.a))], axis=1).reshape(-1)
+    load, j = np.zeros(n + 1), np.zeros((n + 1, 2))
+    np.add.at(load, side, np.repeat(jn, 2))
+    np.add.at(j, side, np.repeat(c.impulse, 2, axis=0) * sign[:, None])
+    return load[:n], j[:n]
+
+
+def _reference_plate_friction(world, c, pid, vel, mu_p, last_j=None):
+    """The plates' law in numpy (the contact impulse predicted as the mean of the last two
+    steps', or the last one's alone without `last_j`); also which grains slide (the rest are
+    stopped whole)."""
+    n, dt = len(world.radius), world.dt
+    load, j = _reference_plate_sums(world, c)
+    if last_j is not None:
+        j = 0.5 * (j + last_j)
+    gx, gy = world.space.gravity
+    v = np.zeros((n, 2))
+    v[pid] = vel
+    px = world.mass * (v[:, 0] + gx * dt) + j[:, 0]
+    py = world.mass * (v[:, 1] + gy * dt) + j[:, 1]
+    p = np.hypot(px, py)
+    cap = mu_p * load
+    keep = np.where(p > cap, cap / np.where(p > 0, p, 1.0), 1.0)
+    out = np.zeros((n, 2))
+    out[pid, 0] = (-px * keep / dt)[pid]
+    out[pid, 1] = (-py * keep / dt)[pid]
+    return out, (p > cap)[pid]
+
+
+def test_compiled_plate_friction_equals_its_numpy_law_to_the_bit(released):
+    """The plates' forces on a packed pass, with velocities near the ones the plates stop
+    whole (the contacts' and gravity's push cancelled) and off them by 1e-8 to 1 m/s, so that
+    some grains are held and others slide at the cap: the compiled loop gives the numpy law's
+    numbers to the bit, at several strengths, on a first step and on one with the step
+    before's impulses (which it then replaces with the last step's)."""
+    world = released.world
+    c = world.read_contacts(touching=True)
+    st = world.read_state()
+    _, j = _reference_plate_sums(world, c)
+    g = np.asarray(world.space.gravity)
+    rng = np.random.default_rng(5)
+    held = -(g * world.dt + j[st.pid] / world.mass[st.pid, None])
+    vel = held + rng.normal(size=held.shape) * 10.0 ** rng.uniform(-8, 0, (len(st.pid), 1))
+    before = j.copy()              # the step before's impulses: half the grains' changed
+    changed = rng.random(len(j)) < 0.5
+    before[changed] *= 1.0 + 0.1 * rng.normal(size=(changed.sum(), 2))
+    for mu_p in (0.002, 0.02, 0.1):
+        for have_last in (False, True):
+            last = before.copy()
+            want, sliding = _reference_plate_friction(world, c, st.pid, vel, mu_p,
+                                                      before if have_last else None)
+            got = ck.plate_friction_forces(c.a, c.b, c.impulse, c.normal, st.pid, vel,
+                                           world.mass, g[0], g[1], world.dt, mu_p, last,
+                                           have_last)
+            assert 10 < sliding.sum() < len(st.pid) - 10       # both regimes are exercised
+            assert got.shape == want.shape and np.array_equal(got, want)
+            assert np.array_equal(last[st.pid], j[st.pid])
 
 
 @pytest.mark.parametrize("columns", [0, 2])

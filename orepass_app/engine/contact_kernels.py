@@ -174,6 +174,48 @@ def cohesion_forces(a, b, normal, radius, gamma):
 
 
 @njit(cache=True)
+def plate_friction_forces(a, b, impulse, normal, pid, vel, mass, gx, gy, dt, mu_p, last_j,
+                          have_last):
+    """Per particle, the plates' Coulomb force for the coming step (plate_friction.py has the
+    law): against the momentum the grain would have at its end without the plates (its
+    velocity, the step's gravity, and its contacts' impulse predicted as the mean of the last
+    two steps'), stopping it where the cap mu_p * sum |J_n| allows, else sliding at the cap.
+    `last_j` (n, 2) holds the step before's contact impulses (used where `have_last`) and is
+    overwritten with the last step's."""
+    n = len(mass)
+    load = np.zeros(n)
+    jx = np.zeros(n)
+    jy = np.zeros(n)
+    for k in range(len(a)):
+        ix, iy = impulse[k, 0], impulse[k, 1]
+        jn = abs(ix * normal[k, 0] + iy * normal[k, 1])
+        i = a[k]
+        load[i] += jn
+        jx[i] += ix
+        jy[i] += iy
+        j = b[k]
+        if j >= 0:
+            load[j] += jn
+            jx[j] -= ix
+            jy[j] -= iy
+    out = np.zeros((n, 2))
+    for r in range(len(pid)):
+        i = pid[r]
+        qx, qy = jx[i], jy[i]
+        if have_last:
+            qx, qy = 0.5 * (qx + last_j[i, 0]), 0.5 * (qy + last_j[i, 1])
+        last_j[i, 0], last_j[i, 1] = jx[i], jy[i]
+        px = mass[i] * (vel[r, 0] + gx * dt) + qx
+        py = mass[i] * (vel[r, 1] + gy * dt) + qy
+        p = math.hypot(px, py)
+        cap = mu_p * load[i]
+        keep = cap / p if p > cap else 1.0      # the share of the momentum the plates take
+        out[i, 0] = -px * keep / dt
+        out[i, 1] = -py * keep / dt
+    return out
+
+
+@njit(cache=True)
 def _pair_sum(values, a, b, n):
     """sum of values over each particle's a sides in contact order, then of -values over its
     b sides (particle pairs only): the order of np.bincount on the two sides concatenated."""
