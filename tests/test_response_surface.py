@@ -469,6 +469,73 @@ def test_the_safety_net_moves_a_dropped_prediction_by_the_most_pessimistic_error
     assert reinstated(grid, [fit("a", 130.0), fit("b", 95.0)]) == []
 
 
+def test_the_best_fit_that_is_no_explanation_is_fitted_again_with_the_best_that_is():
+    """The best candidate by BIC, inside its bounds, that leaves a line failing or scores
+    above the band, and an explanation behind it, however far (here 30): both are fitted
+    again by the bracket, since the verdict hinges on how well the best was fitted. Not when
+    the best sits at its bound (no better fit can move a bound), when it explains the data,
+    or when nothing behind it does; within CLOSE_DBIC the two best, as always."""
+    from orepass_app.study.diagnose import CLOSE_DBIC, Candidate, _close_call
+
+    def fit(name: str, bic: float, leaves=(), score=1.0, at_bound=()) -> Candidate:
+        return Candidate(effect=name, kind="physics", params={}, uncertainty={}, score=score,
+                         chi2=bic, bic=bic, evidence=-bic / 2, fixes=[], leaves=list(leaves),
+                         breaks=[], path=[], at_bound=list(at_bound))
+
+    def explains(c: Candidate) -> bool:
+        return not c.leaves and c.score <= 1.3 and not c.at_bound
+
+    top, shape, rolling = fit("a", 100.0, leaves=[138]), fit("b", 130.0), fit("c", 140.0)
+    assert _close_call([shape, rolling, top], explains) == ["a", "b"]
+    assert _close_call([fit("a", 100.0, score=1.5), shape], explains) == ["a", "b"]
+    assert _close_call([top, fit("b", 130.0, leaves=[138]), rolling], explains) == ["a", "c"]
+    assert _close_call([fit("a", 100.0, leaves=[138], at_bound=["x"]), shape], explains) == []
+    assert _close_call([fit("a", 100.0), shape], explains) == []
+    assert _close_call([top, fit("b", 130.0, leaves=[138])], explains) == []
+    assert _close_call([top, shape], None) == []            # the rule of the two best only
+    near = fit("b", 100.0 + CLOSE_DBIC - 1)
+    assert _close_call([fit("a", 100.0), near], explains) == ["a", "b"]
+
+
+def test_a_best_fit_leaving_a_line_is_refitted_and_then_named():
+    """End to end on the stand-in landscape, with chaos played by a rule: one line the
+    baseline fails also fails (|z| just beyond the failing level) at every plate friction
+    value the bracket search would not ask for, so the surface's fit leaves it failing, and
+    rolling resistance, a twin off by 4% and 15 BIC behind (more than CLOSE_DBIC), is the only
+    explanation. The verdict hinges on plate friction's fit: both are fitted again by the
+    bracket, plate friction's refit fixes the line, and plate friction is named."""
+    from orepass_app.study.diagnose import CLOSE_DBIC, diagnose
+
+    names = ["plate_friction", "rolling_resistance"]
+    bracket = diagnose(_Smooth(rolling_off=0.04), names, limits="none", search="bracket")
+    pf = next(c for c in bracket["candidates"] if c["effect"] == "plate_friction")
+    lucky = {p["params"]["mu_p"] for p in pf["path"]}
+
+    class _Chaotic(_Smooth):
+        def many(self, models):
+            out = super().many(models)
+            for (effects, _), cmp in zip(models, out):
+                e = effects[0] if effects else None
+                if e is None or (e.name == "plate_friction" and e.values["mu_p"] not in lucky):
+                    cmp.rows[0].z, cmp.rows[0].agrees = 1.05 * cmp.z_fail, False
+            return out
+
+        def screening(self, reused: bool = True):
+            return _Chaotic(GRID_SEEDS, self.batches, self.rolling_off)
+
+    res = diagnose(_Chaotic(rolling_off=0.04), names, limits="none", search="surface",
+                   screen=False)
+    rec = res["close_call"]
+    surface = {f["effect"]: f for f in rec["surface_fits"]}
+    assert surface["rolling_resistance"]["bic"] - surface["plate_friction"]["bic"] > CLOSE_DBIC
+    assert surface["plate_friction"]["params"]["mu_p"] not in lucky     # it left the line
+    assert sorted(rec["refitted"]) == sorted(names)
+    v = res["verdict"]
+    assert v["status"] == "explained" and v["effect"] == "plate_friction", v
+    assert v["params"]["mu_p"] == pf["params"]["mu_p"]          # the bracket's fit
+    assert not next(c for c in res["candidates"] if c["effect"] == "plate_friction")["leaves"]
+
+
 def test_an_interrupt_during_the_close_call_keeps_every_fit_made():
     """Ctrl-C while the bracket's grids of a close call run: the surface fits of the two best
     are still in `partial` (replaced only when their refit's evaluation comes back), with the

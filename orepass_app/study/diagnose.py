@@ -11,7 +11,10 @@ benchmark and its fits lay 16-33% low (the interpolation over a factor-3 grid is
 benchmarks/surface_interpolation.py). When the two best lie within CLOSE_DBIC, both are
 fitted again by the bracket search (`_close_call`): the verdict between them then compares
 fits made the same way (without it a hidden cohesion came out "unexplained", a wall friction
-at its bound 4.2 BIC ahead, where the bracket names cohesion 6.7 ahead). The bracket search
+at its bound 4.2 BIC ahead, where the bracket names cohesion 6.7 ahead). So are the best and
+the best explanation behind it when the best is no explanation for want of fit (a line it
+leaves failing, a score above the band; not a bound): a hidden plate friction fitted 26% low
+had left the wide pass's upper probe empty, and grain shape 10.8 BIC behind was named. The bracket search
 ("bracket", the default before) refines the best grid point's bracket by golden-section
 steps on chi-square itself, all on all the seeds: about 1,100 runs for a default diagnosis
 of the quick study (825 with three seeds), against about 505 for the surface search when the
@@ -379,6 +382,11 @@ def diagnose(evaluate: Callable, candidates: list[str],
     confirm = many if full is evaluate else _remembered(_as_batch(full))
     finals = _evaluated(names, fits, confirm, base_failing, surface, partial, out)
     record = dict(dbic=CLOSE_DBIC, refitted=[], surface_fits=[])
+
+    def explains(c: Candidate) -> bool:
+        return _why_not(c, baseline, band) is None
+
+
     refitted = record["refitted"]
     # until neither asks for more: a screened-out candidate that the fits' own prediction
     # errors bring back near the best, and the two best fitted again by the bracket, until
@@ -394,7 +402,8 @@ def diagnose(evaluate: Callable, candidates: list[str],
             finals.update(_evaluated(back, more, confirm, base_failing, surface, partial,
                                      out))
             continue
-        close = [] if surface is None else [n for n in _close_call(out) if n not in refitted]
+        close = [] if surface is None else [n for n in _close_call(out, explains)
+                                            if n not in refitted]
         if not close:
             break
         record["surface_fits"] += [dict(effect=c.effect, params=c.params, score=c.score,
@@ -402,8 +411,7 @@ def diagnose(evaluate: Callable, candidates: list[str],
         refitted += close
         partial["close_call"] = record
         if progress:
-            progress(f"close call within {CLOSE_DBIC:g} BIC: {' and '.join(close)} fitted "
-                     "again by the bracket search")
+            progress(f"close call: {' and '.join(close)} fitted again by the bracket search")
         out[:] = [c for c in out if c.effect not in close]
         refits = fit_effects(close, many, progress=progress, searching=partial["searching"])
         finals.update(_evaluated(close, refits, confirm, base_failing, None, partial, out))
@@ -466,19 +474,33 @@ def _evaluated(names: list[str], fits: dict, confirm: Callable, base_failing: se
     return dict(zip(names, finals))
 
 
-def _close_call(fitted: list[Candidate]) -> list[str]:
-    """The two best by BIC when they lie within CLOSE_DBIC (under Kass & Raftery's "very
-    strong"): the verdict between them is then decided by fits made the same way, by the
-    bracket search on all the seeds. The surface search's own candidates differ in how many
-    evaluations each had and on which seeds its grid ran, and the best of more noisy
-    evaluations is the luckier one: on the confusion benchmark its wall-friction fit at the
-    bound scored 0.615 where the bracket's scored 0.701, and the verdict turned from cohesion
-    to "unexplained". diagnose asks again after a refit, which can move a third candidate up
-    (a chain past the two is rare and not in diagnose_study's planned count)."""
+def _close_call(fitted: list[Candidate],
+                explains: Callable[[Candidate], bool] | None = None) -> list[str]:
+    """The candidates to fit again by the bracket search on all the seeds, so that the
+    verdict between them is decided by fits made the same way:
+    - the two best by BIC when they lie within CLOSE_DBIC (under Kass & Raftery's "very
+      strong"). The surface search's own candidates differ in how many evaluations each had
+      and on which seeds its grid ran, and the best of more noisy evaluations is the luckier
+      one: on the confusion benchmark its wall-friction fit at the bound scored 0.615 where
+      the bracket's scored 0.701, and the verdict turned from cohesion to "unexplained";
+    - the best by BIC and the best that `explains` the data, when the best is inside its
+      bounds and yet no explanation (a line it leaves failing, a score above the band): the
+      verdict then hinges on how well the best was fitted. On the confusion benchmark a
+      hidden plate friction (0.01) was fitted by the surface at 0.0074, 10.8 BIC ahead of
+      grain shape but with the wide pass's upper probe emptied, and grain shape was named;
+      the bracket's fit of the same data (0.0111) fixes every line.
+    diagnose asks again after a refit, which can move a third candidate up (a chain past the
+    two is rare and not in diagnose_study's planned count)."""
     ranked = sorted(fitted, key=lambda c: c.bic)
-    if len(ranked) < 2 or ranked[1].bic - ranked[0].bic >= CLOSE_DBIC:
+    if len(ranked) < 2:
         return []
-    return [ranked[0].effect, ranked[1].effect]
+    if ranked[1].bic - ranked[0].bic < CLOSE_DBIC:
+        return [ranked[0].effect, ranked[1].effect]
+    top = ranked[0]
+    if explains is None or top.at_bound or explains(top):
+        return []
+    runner = next((c for c in ranked[1:] if explains(c)), None)
+    return [] if runner is None else [top.effect, runner.effect]
 
 
 def _surface_record(surface: SurfaceSearch | None, name: str) -> dict | None:
