@@ -2,7 +2,7 @@
 
 The seed's pass with ~1,000 disks is filled, settled and released once, without effects. For
 each effect, copies of that released state (`_common.simulation_copy`) get the effect attached
-(its `setup`, e.g. plate friction's pivot joints, then `apply` before every step), and the
+(its `setup`, e.g. plate friction's per-run state, then `apply` before every step), and the
 copies with and without it step the same number of flow steps, alternately (A B B A), timed
 around `World.step` (pymunk's step plus the effects' bulk numpy work and contact read).
 

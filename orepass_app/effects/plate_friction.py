@@ -11,7 +11,7 @@ where the sum runs over the grain's in-plane contacts (their normal forces from 
 step's impulses) and mu_p lumps the plate friction coefficient with the out-of-plane stress
 ratio (mu_plate * K_out, 0.3-0.5 times 0.05-0.2: at most about 0.1). In a packed column the
 contact forces on a grain add up to several times the load it passes on, so small values
-act strongly: measured, the Janssen length is lambda = 0.26 d / mu_p (d the mean grain
+act strongly: measured, the Janssen length is lambda = 0.27 d / mu_p (d the mean grain
 diameter; 8-12 mm disks, mu_p 0.005-0.02). Because the cap grows with depth, a tall settled
 column passes part of its weight to the plates and its base load saturates as Janssen's law
 says, with a Janssen length proportional to 1 / mu_p (Janssen 1895; Sperl 2006 for the
@@ -20,20 +20,26 @@ al., "Stress distribution in a 2D silo", Phys. Rev. E (2014)).
 
 Static friction from a force applied between steps, without a constraint in pymunk's solver.
 Before each step the plates' force opposes the momentum the grain would reach at the step's
-end without them: m (v + g dt) plus its contacts' impulses of the last step (which the
-contacts will mostly deliver again). Where the cap allows, the force cancels that momentum
-whole, so a grain whose contacts and weight are balanced by the plates stays exactly at rest
-(a fixed point: the same force every step); beyond the cap it slides, opposed at the cap.
-Pymunk integrates positions with the velocity a step ends with, so this force acts on the
-same step's motion. What the prediction misses (a contact that opens or closes within the
-step) is corrected one step later, a momentum error of at most the cap times dt.
+end without them: m (v + g dt) plus its contacts' impulse, predicted as the mean of the last
+two steps' (one step's alone carries an impact's one-off push into the prediction, and then
+the plates push the grain into the contact: columns settled that way put less of their
+weight on the plates than Janssen's law, by 0.015-0.03 of it in the shortest). Where the cap
+allows, the force cancels that momentum whole, so a grain whose contacts and weight the
+plates balance stays exactly at rest (a fixed point: the same force every step); beyond the
+cap it slides, opposed at the cap. Pymunk integrates positions with the velocity a step ends
+with, so this force acts on the same step's motion. What the prediction misses (a contact
+that opens or closes within the step) is corrected a step later. Forces the other effects
+add in the same step are not in the prediction.
 
-Measured against the constraint version it replaced (one pivot joint per grain with the cap
-as its max_force, pymunk's top-down friction; benchmarks/effects_cost.py had it at 2.25-2.46x
-a plain step, the joints doubling Chipmunk's own solver work): the Janssen lengths of
-validation/janssen.py's columns agree within 2-4% (mu_p 0.005, 0.01, 0.02), and on the quick
-study with mu_p 0.01 hidden at 2% noise either model scores inside the other's noise band.
-Forces the other effects add in the same step are not in the prediction.
+Measured against the constraint it replaced (one pivot joint per grain with the cap as its
+max_force, pymunk's top-down friction, which doubled Chipmunk's own solver work: 2.25-2.46x a
+plain step in benchmarks/effects_cost.py, 1.35x now): validation/janssen.py's columns (90 mm,
+frictionless walls, 100-500 grains, four packings per height) give Janssen lengths of 0.534
+and 0.135 m at mu_p 0.005 and 0.02 against the joints' 0.526 and 0.143, and follow Janssen's
+form to 0.007 of the weight (the joints to 0.012). On the quick study with mu_p 0.01 hidden
+at 2% noise, each model scores inside or under the other's band (0.78 and 0.71), and over six
+seeds the two give the same mean flow velocities within 1% in four of its five cases (the
+coarse case arches in some seeds and not in others).
 """
 
 from __future__ import annotations

@@ -14,11 +14,11 @@ fits made the same way (without it a hidden cohesion came out "unexplained", a w
 at its bound 4.2 BIC ahead, where the bracket names cohesion 6.7 ahead). So are the best and
 the best explanation behind it when the best is no explanation for want of fit (a line it
 leaves failing, a score above the band; not a bound): a hidden plate friction fitted 26% low
-had left the wide pass's upper probe empty, and grain shape 10.8 BIC behind was named. The bracket search
-("bracket", the default before) refines the best grid point's bracket by golden-section
-steps on chi-square itself, all on all the seeds: about 1,100 runs for a default diagnosis
-of the quick study (825 with three seeds), against about 505 for the surface search when the
-call is clear, and 385 with its screening (below).
+had left the wide pass's upper probe empty, and grain shape 10.8 BIC behind was named. The
+bracket search ("bracket", the default before) refines the best grid point's bracket by
+golden-section steps on chi-square itself, all on all the seeds: about 1,100 runs for a
+default diagnosis of the quick study (825 with three seeds), against about 505 for the
+surface search when the call is clear, and 385 with its screening (below).
 Candidates are ranked by the
 Bayesian information criterion, BIC = chi^2 + k ln N (k fitted parameters, N measured values;
 Schwarz 1978), which penalises every added parameter; a BIC difference under 2 is "not worth
@@ -40,10 +40,11 @@ front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate w
 search's margin of the best. The surface search judges each candidate by the minimum its grid's
 response surface predicts for the full seeds, on the grids it runs anyway, so its screening
 costs no run and saves each dropped candidate's two points on all the seeds; its margin is
-SURFACE_SCREEN_DBIC (30). Why 30: over 39 diagnoses that fitted a hidden effect (29 of the
-detection benchmark, benchmarks/diagnose_power.py --part surface_grids, 10 of the confusion
-benchmark over three replicates, among them the README walkthrough's data, 10.7 behind) the
-hidden effect's predicted place was at most 18.7 BIC behind the best (a hidden cohesion at 2%
+SURFACE_SCREEN_DBIC (30). Why 30: over 49 diagnoses that fitted a hidden effect (29 of the
+detection benchmark, benchmarks/diagnose_power.py --part surface_grids, and 10 of the
+confusion benchmark over three replicates twice, with plate friction as joints, among them
+the README walkthrough's data then, 10.7 behind, and as a force) the hidden effect's
+predicted place was at most 18.7 BIC behind the best (a hidden cohesion at 2%
 noise, which the full fits put 4.2 behind: the surface's minimum from half the seeds missed by
 14.5); at the old margin of 10 that cohesion was dropped. At 30 the worst case keeps 11 BIC to
 spare, and on the detection entries it still drops 3.8 of 6 candidates on average
@@ -385,7 +386,6 @@ def diagnose(evaluate: Callable, candidates: list[str],
 
     def explains(c: Candidate) -> bool:
         return _why_not(c, baseline, band) is None
-
 
     refitted = record["refitted"]
     # until neither asks for more: a screened-out candidate that the fits' own prediction
