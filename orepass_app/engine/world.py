@@ -192,7 +192,7 @@ class World:
     def _apply_effects(self) -> None:
         """Let each effect add forces/torques from the last step's state, then set them all
         with one bulk call (Chipmunk clears forces after every step). Steps on which no
-        effect acts (plate friction refreshes its caps every few steps) read nothing, and
+        effect acts (one that refreshes something every few steps) read nothing, and
         forces are written only when an effect added some."""
         acting = [e for e in self.effects if e.acts_on_step(self.steps)]
         if not acting:

@@ -655,8 +655,8 @@ def reinstated(record: dict, fitted: list[Candidate]) -> list[str]:
     The error of a dropped candidate is not known, so it is taken as the most pessimistic
     seen, and never as worse than none: predictions too pessimistic alike bring none back,
     while predictions that flattered every front-runner alike can bring back what lies within
-    10 BIC of their fits. The net errs on the side of fitting more (in the eleven diagnoses
-    run with it so far it never acted: README, "Screening")."""
+    10 BIC of their fits. The net errs on the side of fitting more (it first acted in the
+    README walkthrough, where both front-runners' fits came out worse than predicted)."""
     if record.get("by") != "surface":
         return []
     predicted = {c["effect"]: c["bic"] for c in record["candidates"]}
