@@ -84,6 +84,7 @@ def sorted_contacts(ints, f, keys, values, bits, pair_base, n_walls, touching):
     ca = np.empty(m, np.int64)
     cb = np.empty(m, np.int64)
     key = np.empty(m, np.int64)
+    first = np.empty(m, np.int64)
     row = np.empty(m, np.int64)
     live_count = 0
     for i in range(m):
@@ -95,11 +96,11 @@ def sorted_contacts(ints, f, keys, values, bits, pair_base, n_walls, touching):
         if live:
             a, b = (cb[i], ca[i]) if ca[i] < 0 else (ca[i], cb[i])
             key[live_count] = a * pair_base + (b + n_walls)
+            first[live_count] = a
             row[live_count] = i
             live_count += 1
-    # every kept key is unique (one shape per body: one arbiter per pair), so any sort gives
-    # the order np.lexsort((b, a)) would
-    order = row[np.argsort(key[:live_count])]
+    order = _by_key(key[:live_count], first[:live_count], row[:live_count],
+                    pair_base - n_walls)
     a = np.empty(live_count, np.int64)
     b = np.empty(live_count, np.int64)
     impulse = np.empty((live_count, 2))
@@ -118,6 +119,34 @@ def sorted_contacts(ints, f, keys, values, bits, pair_base, n_walls, touching):
         if with_point:
             point[j, 0], point[j, 1] = f[i, 4], f[i, 5]
     return a, b, impulse, normal, point
+
+
+@njit(cache=True)
+def _by_key(key, a, row, n_a):
+    """`row` ordered by `key` = a * pair_base + (b + n_walls), a in [0, n_a): a counting sort
+    by a (a prefix sum over the particles), then insertion by key within each particle's few
+    contacts. Every key is unique (one shape per body: one arbiter per pair), so this is the
+    order np.lexsort((b, a)) gives. Why not np.argsort: right after a step, with the branch
+    predictor and caches cold, numba's quicksort of 750 keys took 50 us, a third of a contact
+    effect's own cost; this is linear and nearly branch-free."""
+    m = len(key)
+    start = np.zeros(n_a + 1, np.int64)
+    for j in range(m):
+        start[a[j] + 1] += 1
+    for k in range(n_a):
+        start[k + 1] += start[k]
+    fill = start[:n_a].copy()
+    sorted_key = np.empty(m, np.int64)
+    order = np.empty(m, np.int64)
+    for j in range(m):
+        k = a[j]
+        lo, pos = start[k], fill[k]
+        fill[k] = pos + 1
+        while pos > lo and sorted_key[pos - 1] > key[j]:
+            sorted_key[pos], order[pos] = sorted_key[pos - 1], order[pos - 1]
+            pos -= 1
+        sorted_key[pos], order[pos] = key[j], row[j]
+    return order
 
 
 @njit(cache=True)

@@ -198,15 +198,16 @@ class World:
         if not acting:
             return
         ids, f = self._raw_bodies()
+        n_rows = len(ids)
         rows, pid = self._layout(ids)
-        st = self._state_from(rows, pid, f)
+        st = self._state_from(rows, pid, f)     # copies: the contact read reuses the buffer
         contacts = (self.read_contacts(touching=True, points=False)
                     if any(e.needs_contacts for e in acting) else None)
         self._force_added = self._torque_added = False
         for effect in acting:
             effect.apply(self, st, contacts)
         if self._force_added or self._torque_added:
-            self._write_forces(len(ids), rows, pid)
+            self._write_forces(n_rows, rows, pid)
 
     def _write_forces(self, n_rows: int, rows: np.ndarray, pid: np.ndarray) -> None:
         """Forces and torques added this step, one bulk write of only the fields added to
@@ -221,28 +222,31 @@ class World:
 
     def add_torque(self, torque: np.ndarray) -> None:
         """Add torques (N m) for the coming step, one per particle id (effects call this)."""
-        if not self._torque_added:
-            self._torque[:] = 0.0
+        if self._torque_added:
+            self._torque += torque
+        else:
+            self._torque[:] = torque
             self._torque_added = True
-        self._torque += torque
 
     def add_force(self, force: np.ndarray) -> None:
         """Add forces (N), shape (n_particles, 2), for the coming step."""
-        if not self._force_added:
-            self._force[:] = 0.0
+        if self._force_added:
+            self._force += force
+        else:
+            self._force[:] = force
             self._force_added = True
-        self._force += force
 
     # -- bulk reads -----------------------------------------------------------------------
     def _codes(self, ids: np.ndarray) -> np.ndarray:
         return self._ids.lookup(ids)
 
     def _raw_bodies(self) -> tuple[np.ndarray, np.ndarray]:
-        """Body ids and (angle, x, y, vx, vy, w) rows in pymunk's order (walls included)."""
+        """Body ids and (angle, x, y, vx, vy, w) rows in pymunk's order (walls included):
+        views of the read buffer, valid until the next read (which reuses its memory)."""
         buf = self._buf
         buf.clear()
         pb.get_space_bodies(self.space, _BODY_FIELDS, buf)
-        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).astype(np.uint64)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).view(np.uint64)
         return ids, np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, _BODY_COLUMNS)
 
     def read_state(self) -> State:
@@ -262,7 +266,8 @@ class World:
         return rows, codes[rows]
 
     def _state_from(self, rows: np.ndarray, pid: np.ndarray, f: np.ndarray) -> State:
-        f = f[rows]         # a copy: the buffer's memory is reused by the next read
+        f = np.take(f, rows, axis=0)    # a copy (the buffer's memory is reused by the next
+        # read), and a third of the time of f[rows]: take gathers whole rows
         return State(pid=pid.copy(), pos=f[:, 1:3], vel=f[:, 3:5], angvel=f[:, 5],
                      angle=f[:, 0])
 
