@@ -329,8 +329,9 @@ def test_a_close_call_between_the_two_best_is_fitted_again_by_the_bracket():
 def test_a_screening_by_the_surface_uses_its_grids_and_fits_only_the_front_runners():
     """With --screen the surface search judges each candidate by the minimum its half-seed
     grid's surface predicts (not its best grid point), on the grids it runs anyway: each
-    grid asked once, and the candidate far behind (air drag, every value faster) gets no
-    point on all the seeds; the verdict is the same as without screening."""
+    grid asked once, and the candidates far behind (air drag, every value faster; wall
+    friction, which only scales the values, and the best fit explains) get no point on all
+    the seeds; the verdict is the same as without screening."""
     from orepass_app.study.diagnose import diagnose
 
     names = ["plate_friction", "wall_friction", "air_drag"]
@@ -339,11 +340,11 @@ def test_a_screening_by_the_surface_uses_its_grids_and_fits_only_the_front_runne
     half = [b for s, b in ev.batches if s == GRID_SEEDS]
     assert [len(b) for b in half] == [1, 3 * GRID_POINTS]          # the baseline, the grids
     full = [m[0].name for s, b in ev.batches[1:] if s == FULL_SEEDS for m in b if m]
-    assert "air_drag" not in full and "plate_friction" in full
+    assert "air_drag" not in full and "wall_friction" not in full and "plate_friction" in full
     rec = res["screening"]
-    assert rec["by"] == "surface" and rec["seeds"] == GRID_SEEDS
+    assert rec["by"] == "surface" and rec["seeds"] == GRID_SEEDS and rec["keep"] == 1
     kept = {c["effect"]: c["kept"] for c in rec["candidates"]}
-    assert kept == {"plate_friction": True, "wall_friction": True, "air_drag": False}
+    assert kept == {"plate_friction": True, "wall_friction": False, "air_drag": False}
     first = rec["candidates"][0]
     assert first["effect"] == "plate_friction"
     assert first["params"]["mu_p"] == pytest.approx(TRUE_MU, rel=0.1)   # the surface's minimum
@@ -467,6 +468,65 @@ def test_the_safety_net_moves_a_dropped_prediction_by_the_most_pessimistic_error
     assert reinstated(alike, [fit("a", 80.0), fit("b", 85.0)]) == []
     grid = record(dict(a=100.0, b=125.0, c=134.0), by="grid")
     assert reinstated(grid, [fit("a", 130.0), fit("b", 95.0)]) == []
+
+
+def test_the_surface_screenings_runner_up_is_fitted_only_when_no_fit_explains():
+    """`needed_runner_up`: the surface screening keeps the best and what lies within its
+    margin; the best dropped one is fitted after all only when no fit explains the data and
+    fewer than SCREEN_KEEP are fitted; a grid screening (the bracket's) keeps its two best
+    anyway and is not asked."""
+    from orepass_app.study.diagnose import (SCREEN_KEEP, Candidate, needed_runner_up,
+                                            screen_keep)
+
+    def record(by: str = "surface") -> dict:
+        return dict(by=by, candidates=[dict(effect="a", bic=100.0, kept=True),
+                                       dict(effect="b", bic=146.0, kept=False),
+                                       dict(effect="c", bic=170.0, kept=False)])
+
+    def fit(name: str) -> Candidate:
+        return Candidate(effect=name, kind="physics", params={}, uncertainty={}, score=1.0,
+                         chi2=1.0, bic=1.0, evidence=-0.5, fixes=[], leaves=[], breaks=[],
+                         path=[], at_bound=[])
+
+    assert screen_keep(True) == 1 and screen_keep(False) == SCREEN_KEEP == 2
+    rec = record()
+    assert needed_runner_up(rec, [fit("a")], lambda c: True) == []       # the best explains
+    assert not rec["candidates"][1]["kept"]
+    assert needed_runner_up(rec, [fit("a")], lambda c: False) == ["b"]   # the next, not c
+    assert rec["candidates"][1]["kept"] and rec["candidates"][1]["runner_up"]
+    assert needed_runner_up(rec, [fit("a"), fit("b")], lambda c: False) == []   # two fitted
+    assert needed_runner_up(record("grid"), [fit("a")], lambda c: False) == []
+
+
+def test_a_diagnosis_fits_the_runner_up_it_dropped_when_the_best_is_no_explanation():
+    """End to end on the stand-in landscape, with the hidden plate friction left out of the
+    candidates: the surface screening keeps rolling resistance (a twin, every value 5% off)
+    and drops wall friction and air drag far behind; rolling resistance scores above the band,
+    so the runner-up, wall friction, is fitted after all (air drag is not), and the verdict,
+    "unexplained", says so. With plate
+    friction offered it explains, and the runner-up dropped is never fitted."""
+    from orepass_app.study.diagnose import SURFACE_SCREEN_DBIC, diagnose
+
+    names = ["rolling_resistance", "wall_friction", "air_drag"]
+    ev = _Smooth(rolling_off=0.05)
+    lines: list[str] = []
+    res = diagnose(ev, names, limits="none", search="surface", progress=lines.append)
+    by = {c["effect"]: c for c in res["screening"]["candidates"]}
+    order = [c["effect"] for c in res["screening"]["candidates"]]
+    assert order == ["rolling_resistance", "wall_friction", "air_drag"]
+    assert by["wall_friction"]["dbic"] > SURFACE_SCREEN_DBIC
+    assert by["wall_friction"]["runner_up"] and by["wall_friction"]["kept"]
+    assert not by["air_drag"]["kept"] and not by["wall_friction"].get("reinstated")
+    full = {m[0].name for s, b in ev.batches[1:] if s == FULL_SEEDS for m in b if m}
+    assert full == {"rolling_resistance", "wall_friction"}
+    assert res["verdict"]["status"] == "unexplained", res["verdict"]["text"]
+    assert "runner-up" in res["verdict"]["text"] and any("runner-up" in x for x in lines)
+    ev = _Smooth(rolling_off=0.05)
+    res = diagnose(ev, ["plate_friction"] + names, limits="none", search="surface")
+    assert res["verdict"]["effect"] == "plate_friction"
+    assert not any(c.get("runner_up") for c in res["screening"]["candidates"])
+    full = {m[0].name for s, b in ev.batches[1:] if s == FULL_SEEDS for m in b if m}
+    assert "air_drag" not in full and "wall_friction" not in full
 
 
 def test_the_best_fit_that_is_no_explanation_is_fitted_again_with_the_best_that_is():

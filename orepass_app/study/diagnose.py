@@ -36,27 +36,27 @@ artefact (local_damping, offered only when asked for) as "matched only numerical
 Screening (`screen`, more than SCREEN_KEEP candidates; on by default with the surface search,
 off with the bracket): first a look at every candidate's coarse grid on half the seeds
 (Evaluator.screening; at least 2 seeds per case), then the full search only for the
-front-runners: the SCREEN_KEEP best by the screening's BIC and every candidate within the
-search's margin of the best. The surface search judges each candidate by the minimum its grid's
-response surface predicts for the full seeds, on the grids it runs anyway, so its screening
-costs no run and saves each dropped candidate's two points on all the seeds; its margin is
-SURFACE_SCREEN_DBIC (30). Why 30: over 49 diagnoses that fitted a hidden effect (29 of the
-detection benchmark, benchmarks/diagnose_power.py --part surface_grids, and 10 of the
-confusion benchmark over three replicates twice, with plate friction as joints, among them
-the README walkthrough's data then, 10.7 behind, and as a force) the hidden effect's
-predicted place was at most 18.7 BIC behind the best (a hidden cohesion at 2%
-noise, which the full fits put 4.2 behind: the surface's minimum from half the seeds missed by
-14.5); at the old margin of 10 that cohesion was dropped. At 30 the worst case keeps 11 BIC to
-spare, and on the detection entries it still drops 3.8 of 6 candidates on average
-(benchmarks/diagnose_power.py --report). A safety net on top (`reinstated`): when the kept
-candidates' fits show the predictions were off (a fit far worse than its prediction flattered
-the front-runners), a dropped candidate whose prediction, moved by the most pessimistic of
-those errors (or by none, if none was pessimistic), lies within SCREEN_DBIC of the best BIC
-fitted is fitted after all. The bracket search's screening judges by the best grid point, which
-dropped the hidden effect in 2 of 17 (3rd, up to 32 BIC behind: the grid points straddle the
-value); its margin stays SCREEN_DBIC and it is asked for only. The screened runs are the first
-seeds of the full ones; the dropped candidates and their screening BIC are in the result
-("screening") and the verdict's text.
+front-runners: the SCREEN_KEEP best by the screening's BIC (the surface search's: the best, and
+its runner-up only when no fit explains the data, `needed_runner_up`) and every candidate
+within the search's margin of the best. The surface search judges each candidate by the minimum
+its grid's response surface predicts for the full seeds, on the grids it runs anyway, so its
+screening costs no run and saves each dropped candidate's two points on all the seeds; its
+margin is SURFACE_SCREEN_DBIC (30). Why 30: over 49 diagnoses that fitted a hidden effect (29
+of the detection benchmark, benchmarks/diagnose_power.py --part surface_grids, and 10 of the
+confusion benchmark over three replicates twice, with plate friction as joints, among them the
+README walkthrough's data then, 10.7 behind, and as a force) the hidden effect's predicted
+place was at most 18.7 BIC behind the best (a hidden cohesion at 2% noise, which the full fits
+put 4.2 behind: the surface's minimum from half the seeds missed by 14.5); at the old margin of
+10 that cohesion was dropped. At 30 the worst case keeps 11 BIC to spare, and on the detection
+entries it still drops 3.8 of 6 candidates on average (benchmarks/diagnose_power.py --report).
+A safety net on top (`reinstated`): when the kept candidates' fits show the predictions were
+off (a fit far worse than its prediction flattered the front-runners), a dropped candidate
+whose prediction, moved by the most pessimistic of those errors (or by none, if none was
+pessimistic), lies within SCREEN_DBIC of the best BIC fitted is fitted after all. The bracket
+search's screening judges by the best grid point, which dropped the hidden effect in 2 of 17
+(3rd, up to 32 BIC behind: the grid points straddle the value); its margin stays SCREEN_DBIC
+and it is asked for only. The screened runs are the first seeds of the full ones; the dropped
+candidates and their screening BIC are in the result ("screening") and the verdict's text.
 """
 
 from __future__ import annotations
@@ -402,6 +402,15 @@ def diagnose(evaluate: Callable, candidates: list[str],
             finals.update(_evaluated(back, more, confirm, base_failing, surface, partial,
                                      out))
             continue
+        if screening is not None and (runner := needed_runner_up(screening, out, explains)):
+            if progress:
+                progress(f"screening: {runner[0]} fitted after all (the screening's runner-up: "
+                         "no candidate fitted explains the data)")
+            more = fit_effects(runner, ask, progress=progress, surface=surface,
+                               searching=partial["searching"])
+            finals.update(_evaluated(runner, more, confirm, base_failing, surface, partial,
+                                     out))
+            continue
         close = [] if surface is None else [n for n in _close_call(out, explains)
                                             if n not in refitted]
         if not close:
@@ -441,10 +450,39 @@ def screen_margin(by_surface: bool) -> float:
     return SURFACE_SCREEN_DBIC if by_surface else SCREEN_DBIC
 
 
-def front_runners(order: list[str], dbic: dict[str, float], margin: float) -> list[str]:
-    """The candidates a screening keeps: the SCREEN_KEEP first of `order` (best first) and
-    every one whose BIC lies within `margin` of the best (`dbic`: its distance)."""
-    return [n for i, n in enumerate(order) if i < SCREEN_KEEP or dbic[n] < margin]
+def front_runners(order: list[str], dbic: dict[str, float], margin: float,
+                  keep: int = SCREEN_KEEP) -> list[str]:
+    """The candidates a screening keeps: the `keep` first of `order` (best first) and every
+    one whose BIC lies within `margin` of the best (`dbic`: its distance)."""
+    return [n for i, n in enumerate(order) if i < keep or dbic[n] < margin]
+
+
+def screen_keep(by_surface: bool) -> int:
+    """How many of the screening's best are fitted whatever their distance: SCREEN_KEEP for
+    the grid's screening; one for the surface's, whose runner-up is fitted only when no fit
+    explains the data (`needed_runner_up`)."""
+    return 1 if by_surface else SCREEN_KEEP
+
+
+def needed_runner_up(record: dict, fitted: list[Candidate],
+                     explains: Callable[[Candidate], bool]) -> list[str]:
+    """The best screened-out candidate, to fit after all (marked so in `record`), when no
+    candidate fitted explains the data and fewer than SCREEN_KEEP are fitted: the surface
+    screening's runner-up, beyond its margin, is fitted only where the verdict can hang on
+    it. Where the best explains, a runner-up more than SURFACE_SCREEN_DBIC behind on the
+    surface could displace it only through a prediction off by that much, which the fit of
+    the best shows (`reinstated`). Measured: fitting it always cost 40 of the 410 runs of the
+    README's diagnosis (grain shape, 46 BIC behind, at 2.3 times a plain run's cost)."""
+    if record.get("by") != "surface" or len(fitted) >= SCREEN_KEEP \
+            or any(explains(c) for c in fitted):
+        return []
+    done = {c.effect for c in fitted}
+    nxt = next((c for c in record["candidates"] if not c["kept"] and c["effect"] not in done),
+               None)
+    if nxt is None:
+        return []
+    nxt["kept"] = nxt["runner_up"] = True
+    return [nxt["effect"]]
 
 
 def _evaluated(names: list[str], fits: dict, confirm: Callable, base_failing: set,
@@ -634,9 +672,9 @@ def screen_candidates(names: list[str], evaluate, many: Callable,
         surface_grid_best(models, owner, cmps, surface.baseline, surface.full_seeds)
     order = sorted(names, key=lambda n: best[n][0])
     top = best[order[0]][0]
-    margin = screen_margin(surface is not None)
-    kept = front_runners(order, {n: best[n][0] - top for n in order}, margin)
-    record = dict(seeds=seeds, keep=SCREEN_KEEP, dbic=margin,
+    margin, keep = screen_margin(surface is not None), screen_keep(surface is not None)
+    kept = front_runners(order, {n: best[n][0] - top for n in order}, margin, keep)
+    record = dict(seeds=seeds, keep=keep, dbic=margin,
                   by="grid" if surface is None else "surface",
                   candidates=[dict(effect=n, params=best[n][1], score=best[n][2],
                                    bic=best[n][0], dbic=best[n][0] - top, kept=n in kept)
@@ -677,6 +715,7 @@ def screening_sentence(record: dict) -> str:
     """What the verdict says of the candidates the screening dropped ("" if none)."""
     dropped = [c for c in record["candidates"] if not c["kept"]]
     back = [c["effect"] for c in record["candidates"] if c.get("reinstated")]
+    runner = [c["effect"] for c in record["candidates"] if c.get("runner_up")]
     seeds = "all the seeds" if record["seeds"] is None else f"{record['seeds']} seeds"
     grid = "coarse grid's response surface" if record.get("by") == "surface" else "coarse grid"
     text = "" if not dropped else (
@@ -686,6 +725,9 @@ def screening_sentence(record: dict) -> str:
     if back:
         text += (f" Screened out at first but fitted after all, the predictions' errors "
                  f"bringing them near the best fit: {', '.join(back)}.")
+    if runner:
+        text += (f" Fitted after all as the screening's runner-up, no fit explaining the "
+                 f"data: {', '.join(runner)}.")
     return text
 
 
