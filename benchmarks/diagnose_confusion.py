@@ -62,10 +62,10 @@ DEFAULT_HIDDEN = ["none", "plate_friction:mu_p=0.01", "wall_friction:scale=0.6",
                   "rolling_resistance:mu_r=0.2", "cohesion:gamma=0.15", "air_drag:c_d=1.0"]
 
 
-def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
-              noise: float, workers: int, screen: bool = False,
-              reuse_settle: bool = False, search: str = SEARCHES[0]) -> dict:
-    t0 = time.perf_counter()
+def entry_evaluator(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
+                    noise: float, workers: int, reuse_settle: bool = False) -> tuple:
+    """An entry's measurements (synth with `hidden`, the replicate's truth seeds and noise)
+    and the Evaluator of the model against them: (evaluator, the hidden effects)."""
     effects = () if hidden == "none" else (EffectSpec.parse(hidden, "--hidden"),)
     truth = dataclasses.replace(study.with_effects(effects) if effects else study,
                                 first_seed=TRUTH_FIRST_SEED + 1000 * replicate)
@@ -74,7 +74,15 @@ def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
     rows = synthesize(study, run_study(truth, settings, seeds=truth_seeds),
                       noise=noise, rng=np.random.default_rng(replicate))
     meas = Measurements(f"synth({hidden}, replicate {replicate})", tuple(rows))
-    ev = Evaluator(study, meas, settings, seeds=seeds, reuse_settle=reuse_settle)
+    return Evaluator(study, meas, settings, seeds=seeds, reuse_settle=reuse_settle), effects
+
+
+def one_entry(study, hidden: str, replicate: int, seeds: int, truth_seeds: int,
+              noise: float, workers: int, screen: bool = False,
+              reuse_settle: bool = False, search: str = SEARCHES[0]) -> dict:
+    t0 = time.perf_counter()
+    ev, effects = entry_evaluator(study, hidden, replicate, seeds, truth_seeds, noise,
+                                  workers, reuse_settle)
     # no detection-limit scan: what it costs and finds is benchmarks/detection_limits.py's
     result = diagnose(ev, default_candidates(),
                       progress=lambda s: print(f"    {s}", flush=True), screen=screen,
