@@ -46,8 +46,9 @@ of the detection benchmark, benchmarks/diagnose_power.py --part surface_grids, a
 confusion benchmark over three replicates twice, with plate friction as joints, among them the
 README walkthrough's data then, 10.7 behind, and as a force) the hidden effect's predicted
 place was at most 18.7 BIC behind the best (a hidden cohesion at 2% noise, which the full fits
-put 4.2 behind: the surface's minimum from half the seeds missed by 14.5); at the old margin of
-10 that cohesion was dropped. At 30 the worst case keeps 11 BIC to spare, and on the detection
+put 4.2 behind: the surface's minimum from half the seeds missed by 14.5; 19.0 since, in five
+more replicates of plate friction, benchmarks/screening_stages.py); at the old margin of 10
+that cohesion was dropped. At 30 the worst case keeps 11 BIC to spare, and on the detection
 entries it still drops 3.8 of 6 candidates on average (benchmarks/diagnose_power.py --report).
 A safety net on top (`reinstated`): when the kept candidates' fits show the predictions were
 off (a fit far worse than its prediction flattered the front-runners), a dropped candidate
