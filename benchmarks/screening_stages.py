@@ -46,15 +46,20 @@ CONFUSION = RESULTS / "diagnose_confusion_surface_keep1.json"
 SUBSETS = {"all five": (0, 1, 2, 3, 4), "ends and middle": (0, 2, 4), "inner three": (1, 2, 3)}
 
 
-def ranking(ev: Evaluator, subset: tuple[int, ...]) -> list[tuple[str, float]]:
+def grids(ev: Evaluator) -> tuple:
+    """Every default candidate's grid on the screening's seeds, as diagnose's surface search
+    asks for it: (models, their candidates, their comparisons, the SurfaceSearch)."""
+    many = dg._remembered(dg._as_batch(ev))
+    ask, surface = dg._search_on("surface", ev, many, ev(()))
+    models, owner = dg.grid_models(default_candidates())
+    return models, owner, ask(models), surface
+
+
+def ranking(grid: tuple, subset: tuple[int, ...]) -> list[tuple[str, float]]:
     """Every default candidate by the BIC its subset's surface predicts: (name, distance
     behind the best), best first."""
-    base = ev(())
-    many = dg._remembered(dg._as_batch(ev))
-    ask, surface = dg._search_on("surface", ev, many, base)
+    models, owner, cmps, surface = grid
     names = default_candidates()
-    models, owner = dg.grid_models(names)
-    cmps = ask(models)
     keep = [i for i in range(len(models)) if i % dg.GRID_POINTS in subset]
     best = dg.surface_grid_best([models[i] for i in keep], [owner[i] for i in keep],
                                 [cmps[i] for i in keep], surface.baseline, surface.full_seeds)
@@ -70,8 +75,9 @@ def one(study, entry: dict, workers: int) -> dict:
                                   workers=workers)
     true = effects[0].name
     out = dict(hidden=hidden, replicate=rep, subsets={})
+    grid = grids(ev)
     for label, subset in SUBSETS.items():
-        order = ranking(ev, subset)
+        order = ranking(grid, subset)
         names = [n for n, _ in order]
         out["subsets"][label] = dict(place=names.index(true) + 1, dbic=dict(order)[true],
                                      order=order)

@@ -179,7 +179,7 @@ def diagnose(study: str | Path | Study, measurements=None, candidates: list[str]
     candidates, a first look on half the seeds, then the full fit of the front-runners only.
     None (the default): on with the surface search, which judges each candidate by the minimum
     its grid's response surface predicts and fits in full every one within 30 BIC of the best
-    (the hidden effect came at most 18.7 behind in 49 diagnoses), off with the bracket search,
+    (the hidden effect came at most 19.0 behind in 54 diagnoses), off with the bracket search,
     whose screening by the best grid point dropped the true effect in 2 of 17.
     `reuse_settle`: models whose added effects leave a settled bed as it is (air drag) are
     released from the baseline's settled state instead of settling their own; each fitted

@@ -393,23 +393,13 @@ def diagnose(evaluate: Callable, candidates: list[str],
     # errors bring back near the best, and the two best fitted again by the bracket, until
     # both are (a refit can move a third up, or move the best fit and so what comes back)
     while True:
-        if screening is not None and (back := reinstated(screening, out)):
+        back, why = _fit_after_all(screening, out, explains)
+        if back:
             if progress:
-                progress(f"screening: {' and '.join(back)} fitted after all (within "
-                         f"{SCREEN_DBIC:g} BIC of the best fit, given the predictions' "
-                         "errors)")
+                progress(f"screening: {' and '.join(back)} fitted after all ({why})")
             more = fit_effects(back, ask, progress=progress, surface=surface,
                                searching=partial["searching"])
             finals.update(_evaluated(back, more, confirm, base_failing, surface, partial,
-                                     out))
-            continue
-        if screening is not None and (runner := needed_runner_up(screening, out, explains)):
-            if progress:
-                progress(f"screening: {runner[0]} fitted after all (the screening's runner-up: "
-                         "no candidate fitted explains the data)")
-            more = fit_effects(runner, ask, progress=progress, surface=surface,
-                               searching=partial["searching"])
-            finals.update(_evaluated(runner, more, confirm, base_failing, surface, partial,
                                      out))
             continue
         close = [] if surface is None else [n for n in _close_call(out, explains)
@@ -484,6 +474,20 @@ def needed_runner_up(record: dict, fitted: list[Candidate],
         return []
     nxt["kept"] = nxt["runner_up"] = True
     return [nxt["effect"]]
+
+
+def _fit_after_all(screening: dict | None, fitted: list[Candidate],
+                   explains: Callable[[Candidate], bool]) -> tuple[list[str], str]:
+    """The screened-out candidates to fit now, and why: those the fits' prediction errors
+    bring back (`reinstated`), else the runner-up when no fit explains (`needed_runner_up`)."""
+    if screening is None:
+        return [], ""
+    if back := reinstated(screening, fitted):
+        return back, (f"within {SCREEN_DBIC:g} BIC of the best fit, given the predictions' "
+                      "errors")
+    if runner := needed_runner_up(screening, fitted, explains):
+        return runner, "the screening's runner-up: no candidate fitted explains the data"
+    return [], ""
 
 
 def _evaluated(names: list[str], fits: dict, confirm: Callable, base_failing: set,
